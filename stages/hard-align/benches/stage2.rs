@@ -34,7 +34,7 @@ fn main() {
     let extrinsic = !std::env::var("STAGE2_LABELS").is_ok_and(|v| v == "stage1");
     let resolve = !std::env::var("STAGE2_RESOLVE").is_ok_and(|v| v == "false");
     println!("field re-solve after clean-up: {resolve}");
-    let solver = std::env::var("STAGE1_SOLVER").unwrap_or_else(|_| "scalar".into());
+    let solver = std::env::var("STAGE1_SOLVER").unwrap_or_else(|_| "multigrid".into());
     let params = RoundingParams {
         solver: FieldSolver::from_name(&solver).expect("STAGE1_SOLVER is exact or scalar"),
         reach: std::env::var("STAGE1_REACH")

@@ -163,7 +163,7 @@ pub fn hard_align(
         // barely move, the preconditioned eigensolver needs few iterations.
         // R only enters the Poisson energy, so a relative residual of 1e-6 is ample.
         let resolve_params = RoundingParams {
-            solver: FieldSolver::Scalar,
+            solver: FieldSolver::Multigrid,
             tolerance: 1e-6,
             max_solver_iterations: 200,
             ..Default::default()

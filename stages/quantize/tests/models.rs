@@ -108,18 +108,17 @@ fn torus_translation_is_integral_and_nothing_collapses() {
     assert_eq!(areas.len(), 4);
     assert!(volume > 1000.0);
     // The extraction identifies grid points across the cut through the
-    // integral translation.
-    let h = run(&polycube_hexex::ExtractHex, &q, &Params::default()).expect("extraction runs");
+    // integral translation; as in the pipeline, the map is repaired first
+    // (stage II may leave a few tets inverted, which is repair's business).
+    let repaired =
+        run(&polycube_repair::FoldoverFree, &q, &Params::default()).expect("repair runs");
+    assert_eq!(repaired.report["repair"]["inverted_after"], 0);
+    let h = run(&polycube_hexex::ExtractHex, &repaired, &Params::default())
+        .expect("extraction runs");
     let hex = &h.report["hex"];
     eprintln!("torus hex: {hex}");
     assert_eq!(hex["closed_manifold"], true);
-    // Stage II leaves one tet inverted (the repair stage's business): the
-    // few cubes it touches may stay unresolved.
-    assert!(
-        hex["hexes"].as_f64().unwrap() >= 0.99 * volume,
-        "{} of {volume}",
-        hex["hexes"]
-    );
+    assert_eq!(hex["hexes"].as_f64().unwrap(), volume.round());
 }
 
 #[test]

@@ -1,10 +1,14 @@
-//! Stage I benchmark: `cargo bench -p polycube-soft-align --bench stage1 [-- MODEL...]`.
+//! Stage I benchmark: `cargo bench -p polycube-soft-align --bench stage1 [-- MODEL... key=value...]`.
 //!
-//! Runs the quaternion field stage and successive rounding to completion, with
-//! default parameters, on each named model (default: every `*.mesh` of
-//! `../shared/models/bench`; a name without a slash is looked up there) and
-//! prints per model: tets, iterations, total stage-I time, time in
-//! quaternion solves, in Poisson solves, the rest, and the patch and corner counts.
+//! Runs the quaternion field stage and successive rounding to completion
+//! through the pipeline on each named model (default: every `*.mesh` of
+//! `../shared/models/bench`, sorted; a name without a slash is looked up
+//! there, with or without `-50k` and `.mesh`), with the default parameters
+//! or the given `key=value` stage parameters, and prints per model: tets,
+//! rounding steps, total stage I time (including the workspace set-up and
+//! the Poisson factorization), the time in quaternion field solves, in
+//! Poisson solves, the rest, and the patch and corner counts, then the
+//! total over all models.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -14,13 +18,29 @@ use std::time::Instant;
 
 use polycube_pipeline::Params;
 
+fn resolve(bench: &std::path::Path, name: &str) -> PathBuf {
+    if name.contains('/') {
+        return PathBuf::from(name);
+    }
+    let stem = name.trim_end_matches(".mesh");
+    let plain = bench.join(format!("{stem}.mesh"));
+    if plain.exists() {
+        plain
+    } else {
+        bench.join(format!("{stem}-50k.mesh"))
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args()
         .skip(1)
         .filter(|a| !a.starts_with("--"))
         .collect();
+    let pairs: Vec<(&str, &str)> = args.iter().filter_map(|a| a.split_once('=')).collect();
+    let params = Params::from_pairs(pairs);
+    let names: Vec<&String> = args.iter().filter(|a| !a.contains('=')).collect();
     let bench = common::models_dir().join("bench");
-    let mut models: Vec<PathBuf> = if args.is_empty() {
+    let mut models: Vec<PathBuf> = if names.is_empty() {
         let mut v: Vec<PathBuf> = std::fs::read_dir(&bench)
             .map(|d| {
                 d.filter_map(|e| e.ok())
@@ -32,19 +52,7 @@ fn main() {
         v.sort();
         v
     } else {
-        args.iter()
-            .map(|a| {
-                if a.contains('/') {
-                    PathBuf::from(a)
-                } else {
-                    bench.join(if a.ends_with(".mesh") {
-                        a.clone()
-                    } else {
-                        format!("{a}.mesh")
-                    })
-                }
-            })
-            .collect()
+        names.iter().map(|a| resolve(&bench, a)).collect()
     };
     models.retain(|p| {
         let ok = p.exists();
@@ -53,34 +61,40 @@ fn main() {
         }
         ok
     });
+    if !params.0.is_empty() {
+        println!("parameters: {:?}", params.0);
+    }
     println!(
-        "{:<22} {:>7} {:>5} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8}",
-        "model", "tets", "iter", "total_s", "quat_s", "poisson_s", "other_s", "patches", "corners"
+        "{:<20} {:>7} {:>6} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8}",
+        "model", "tets", "steps", "total_s", "quat_s", "poisson_s", "other_s", "patches", "corners"
     );
+    let mut sum = 0.0;
     for path in models {
         let raw = polycube_mesh::io::read_path(&path).expect("a readable model");
         let mesh =
             std::sync::Arc::new(polycube_mesh::PreparedMesh::prepare(&raw).expect("a valid model"));
         let state = common::cut_state(mesh.clone());
         let start = Instant::now();
-        let done = common::run_stage1(&state, &Params::default());
+        let done = common::run_stage1(&state, &params);
         let total = start.elapsed().as_secs_f64();
+        sum += total;
         let r = &done.report["labeling"];
         let q = r["time_quaternion_s"].as_f64().unwrap_or(0.0);
         let p = r["time_poisson_s"].as_f64().unwrap_or(0.0);
         println!(
-            "{:<22} {:>7} {:>5} {:>9.2} {:>9.2} {:>9.2} {:>8.2} {:>8} {:>8}",
+            "{:<20} {:>7} {:>6} {:>8.2} {:>8.2} {:>9.2} {:>8.2} {:>8} {:>8}",
             path.file_stem()
                 .map(|s| s.to_string_lossy().to_string())
                 .unwrap_or_default(),
             mesh.mesh().tet_count(),
-            r["iterations"],
+            r["iterations"].as_u64().unwrap_or(0),
             total,
             q,
             p,
             total - q - p,
-            r["patches"],
-            r["corners"]
+            r["patches"].as_u64().unwrap_or(0),
+            r["corners"].as_u64().unwrap_or(0)
         );
     }
+    println!("{:<20} {:>7} {:>6} {:>8.2}", "all", "", "", sum);
 }

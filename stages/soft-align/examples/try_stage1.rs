@@ -25,9 +25,28 @@ fn main() {
         let mut st = initial_labeling(&ws, q, map);
         let mut stats = SolveStats::default();
         stats.poisson_s += ws.setup_poisson_s;
-        if std::env::var("TRACE").is_ok() {
+        let mut labelled_at = vec![usize::MAX; ws.boundary.len()];
+        let mut fnorm_at = std::collections::HashMap::new();
+        if std::env::var("TRACE").is_ok() || std::env::var("VERBOSE").is_ok() {
             while !st.complete {
+                let before: Vec<bool> = st.labels.iter().map(|l| l.is_some()).collect();
+                let prev_map = st.map.clone();
+                let prev_q = st.quaternions.clone();
                 let o = rounding_step(&ws, &mut st, &params, &mut stats, &|| Ok(())).unwrap();
+                for b in 0..before.len() {
+                    if !before[b] && st.labels[b].is_some() {
+                        labelled_at[b] = st.iterations;
+                        let n = ws.boundary.mapped_normal(b, &prev_map);
+                        let rn = polycube_soft_align::quaternion::rotate(
+                            &prev_q[mesh.mesh().conn().boundary[b].tet],
+                            &mesh.mesh().conn().boundary[b].normal,
+                        );
+                        fnorm_at.insert(b, (n, rn));
+                    }
+                }
+                if std::env::var("TRACE").is_err() {
+                    continue;
+                }
                 let rots = patch_rotations_from_field(&cut, &st.quaternions);
                 let s = label_structure(mesh.mesh(), Some(&cut), &rots, &st.labels);
                 println!(
@@ -67,5 +86,42 @@ fn main() {
             tcut,
             rots.iter().map(|r| r.index()).collect::<Vec<_>>()
         );
+        if std::env::var("VERBOSE").is_ok() {
+            let mut sizes = vec![0usize; s.patch_count];
+            for &p in &s.patch_of {
+                if p != polycube_mesh::NONE {
+                    sizes[p] += 1;
+                }
+            }
+            println!(
+                "  patch sizes {sizes:?}; label changes {}",
+                st.label_changes.iter().sum::<u32>()
+            );
+            for b in 0..s.patch_of.len() {
+                let p = s.patch_of[b];
+                if p != polycube_mesh::NONE && sizes[p] <= 2 {
+                    let nl: Vec<_> = ws.boundary.neighbors[b]
+                        .iter()
+                        .map(|&x| {
+                            if x == polycube_mesh::NONE {
+                                "seam".to_string()
+                            } else {
+                                format!("{:?}@{}", st.labels[x], labelled_at[x])
+                            }
+                        })
+                        .collect();
+                    let (n, rn) = fnorm_at[&b];
+                    let mut d: Vec<f64> = polycube_pipeline::Axis::ALL
+                        .iter()
+                        .map(|a| a.vector().dot(&n).clamp(-1.0, 1.0).acos().to_degrees())
+                        .collect();
+                    d.sort_by(f64::total_cmp);
+                    println!(
+                        "   island facet {b}: {:?}@{} neighbours {nl:?} f-normal angles {:.1} {:.1}  f {:.2?} Rn {:.2?}",
+                        st.labels[b], labelled_at[b], d[0], d[1], n, rn
+                    );
+                }
+            }
+        }
     }
 }

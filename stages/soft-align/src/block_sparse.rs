@@ -220,7 +220,8 @@ impl BlockMatrix {
                     }
                     continue;
                 }
-                let Some(m) = (self.offsets[j]..self.offsets[j + 1]).find(|&m| self.indices[m] == i)
+                let Some(m) =
+                    (self.offsets[j]..self.offsets[j + 1]).find(|&m| self.indices[m] == i)
                 else {
                     continue;
                 };
@@ -301,6 +302,17 @@ impl BlockMatrix {
 /// when it is (numerically) singular, which only an isolated tet without
 /// neighbours or constraints could give.
 pub fn invert_block(b: &Block) -> Block {
+    // Unconstrained tets have a multiple of the identity.
+    let scalar = (0..16).all(|k| {
+        if k % 5 == 0 {
+            b[k] == b[0]
+        } else {
+            b[k] == 0.0
+        }
+    });
+    if scalar && b[0] > 0.0 {
+        return scaled_identity(1.0 / b[0]);
+    }
     let m = Matrix4::from_row_slice(b);
     let inv = m
         .cholesky()
@@ -346,7 +358,9 @@ mod tests {
     fn sample(rows: usize, cols: usize, seed: u64) -> BlockMatrix {
         let mut s = seed;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 33) as f64 / (1u64 << 31) as f64) - 0.5
         };
         let rows_v = (0..rows)

@@ -150,18 +150,33 @@ impl BoundaryChart {
         if len > 0.0 { n / len } else { Vec3::zeros() }
     }
 
+    /// The unit normal of facet `b` and its chart neighbours together under
+    /// `f`: the sum of their mapped area vectors, normalised. The map is
+    /// piecewise linear, so single facet normals carry element-level noise
+    /// (measured on `sphere-50k`: 6 degrees between a facet's mapped normal
+    /// and its tet's rotated normal, enough to flip a label into an island).
+    pub fn mapped_ring_normal(&self, b: usize, f: &[Vec3]) -> Vec3 {
+        let area = |b: usize| {
+            let [u, v, w] = self.chart_vertices[b].map(|c| f[c]);
+            (v - u).cross(&(w - u))
+        };
+        let mut n = area(b);
+        for &s in &self.neighbors[b] {
+            if s != NONE {
+                n += area(s);
+            }
+        }
+        let len = n.norm();
+        if len > 0.0 { n / len } else { Vec3::zeros() }
+    }
+
     /// Unlabelled facets reached by the front from the labelled ones of
-    /// component `c`: every chart neighbour of a labelled facet, plus every
-    /// facet `admit` accepts that lies within geodesic distance `reach`
-    /// (along chart neighbours, between centroids) of a labelled facet over
-    /// a path of accepted facets. Ascending.
-    pub fn front(
-        &self,
-        labelled: &[bool],
-        c: usize,
-        reach: f64,
-        admit: &dyn Fn(usize) -> bool,
-    ) -> Vec<usize> {
+    /// component `c`: every chart neighbour of a labelled facet (the
+    /// paper's ring), plus every facet within geodesic distance `reach`
+    /// (along chart neighbours, between centroids) of that ring. In order of
+    /// distance, ties by index, so facets nearer the labelled region are
+    /// decided first.
+    pub fn front(&self, labelled: &[bool], c: usize, reach: f64) -> Vec<usize> {
         let n = self.len();
         let mut dist = vec![f64::INFINITY; n];
         let mut heap = BinaryHeap::new();
@@ -172,30 +187,27 @@ impl BoundaryChart {
                 heap.push(Entry(0.0, b));
             }
         }
-        let mut admitted: Vec<Option<bool>> = vec![None; n];
         while let Some(Entry(d, b)) = heap.pop() {
             if d > dist[b] {
                 continue;
             }
-            // The first ring is always taken but only admitted facets carry
-            // the front farther.
-            if !labelled[b] && !*admitted[b].get_or_insert_with(|| admit(b)) {
-                continue;
+            if !labelled[b] {
+                out.push(b);
             }
             for &s in &self.neighbors[b] {
                 if s == NONE || labelled[s] {
                     continue;
                 }
-                let nd = d + (self.centroids[s] - self.centroids[b]).norm();
-                if nd < dist[s] && (labelled[b] || nd <= reach) {
+                // The ring itself is at distance zero.
+                let nd = if labelled[b] {
+                    0.0
+                } else {
+                    d + (self.centroids[s] - self.centroids[b]).norm()
+                };
+                if nd < dist[s] && nd <= reach {
                     dist[s] = nd;
                     heap.push(Entry(nd, s));
                 }
-            }
-        }
-        for b in 0..n {
-            if !labelled[b] && dist[b].is_finite() {
-                out.push(b);
             }
         }
         out

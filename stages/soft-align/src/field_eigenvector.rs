@@ -202,7 +202,7 @@ mod tests {
         assert!(l1 - l0 > 1e-6, "a simple smallest eigenvalue");
         let v0 = eig.eigenvectors.column(order[0]);
         let start = vec![system.constant_start(); mesh.tet_count()];
-        let mut multigrid =
+        let multigrid =
             crate::multigrid::Multigrid::new(system.fine_matrix(1e-9 * system.norm_bound()))
                 .unwrap();
         let exact = FieldPreconditioner::exact(&system).unwrap();

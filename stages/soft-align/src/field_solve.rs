@@ -15,7 +15,8 @@ use crate::quaternion_field::{FieldSolution, FieldSystem};
 use crate::sparse_cholesky::CholeskyFactor;
 use crate::successive_rounding::{RoundingParams, Workspace};
 use crate::unit_field::{
-    ExactInverse, MultigridInverse, ScalarInverse, UnitFieldOptions, solve_unit_field,
+    ExactInverse, MultigridInverse, ScalarInverse, UnitFieldOptions, initial_image,
+    rayleigh_quotient, solve_unit_field,
 };
 
 /// How the linear algebra of each field solve is done.
@@ -82,8 +83,6 @@ pub struct SolveStats {
 pub struct SolverCache {
     /// A multigrid hierarchy, with the solves it has served.
     multigrid: Mutex<Option<(Multigrid, usize)>>,
-    /// The last unit field solve's image (see [`crate::unit_field::UnitFieldResult`]).
-    image: Mutex<Option<Vec<f64>>>,
 }
 
 impl SolverCache {
@@ -103,13 +102,18 @@ impl SolverCache {
             .lock()
             .map_err(|_| StageError::Failed("a field solve panicked earlier".into()))?
             .take();
-        if let Some((mut mg, served)) = kept {
-            if served < reuse && mg.update_fine(&fine)? {
-                return Ok((mg, served + 1));
-            }
-        }
         stats.factorizations += 1;
-        Ok((Multigrid::new(fine)?, 1))
+        match kept {
+            Some((mut mg, served)) if served < reuse => {
+                if mg.update_fine(&fine)? {
+                    stats.factorizations -= 1;
+                    return Ok((mg, served + 1));
+                }
+                Ok((Multigrid::new(fine)?, 1))
+            }
+            Some((mg, _)) => Ok((mg.rebuild(fine)?, 1)),
+            None => Ok((Multigrid::new(fine)?, 1)),
+        }
     }
 
     fn keep(&self, multigrid: Multigrid, served: usize) {
@@ -118,22 +122,9 @@ impl SolverCache {
         }
     }
 
-    fn take_image(&self) -> Option<Vec<f64>> {
-        self.image.lock().ok().and_then(|mut i| i.take())
-    }
-
-    fn keep_image(&self, image: Vec<f64>) {
-        if let Ok(mut kept) = self.image.lock() {
-            *kept = Some(image);
-        }
-    }
-
     /// Forgets everything kept.
     pub fn clear(&self) {
         if let Ok(mut kept) = self.multigrid.lock() {
-            *kept = None;
-        }
-        if let Ok(mut kept) = self.image.lock() {
             *kept = None;
         }
     }
@@ -203,8 +194,8 @@ fn solve_unit(
     };
     let max_inner = params.inner_iterations;
     let setup = Instant::now();
-    let image = ws.solvers.take_image();
-    let out = match params.solver {
+    let image = initial_image(system, start);
+    let mut out = match params.solver {
         FieldSolver::Exact => {
             stats.factorizations += 1;
             let factor = CholeskyFactor::from_lower(
@@ -214,7 +205,7 @@ fn solve_unit(
             )?;
             stats.setup_s += setup.elapsed().as_secs_f64();
             check()?;
-            solve_unit_field(system, start, image, &mut ExactInverse(factor), &options, check)?
+            solve_unit_field(start, image, &mut ExactInverse(factor), &options, check)?
         }
         FieldSolver::Scalar => {
             let preconditioner = FieldPreconditioner::scalar(system)?;
@@ -227,7 +218,7 @@ fn solve_unit(
                 tolerance: params.inner_tolerance,
                 max_iterations: max_inner,
             };
-            solve_unit_field(system, start, image, &mut inverse, &options, check)?
+            solve_unit_field(start, image, &mut inverse, &options, check)?
         }
         FieldSolver::Multigrid => {
             let (multigrid, served) =
@@ -235,14 +226,19 @@ fn solve_unit(
                     .multigrid(system, shift, params.refactor_every, stats)?;
             stats.setup_s += setup.elapsed().as_secs_f64();
             check()?;
+            // The iteration runs in the hierarchy's tet order.
+            let flat: Vec<f64> = start.iter().flat_map(|q| *q).collect();
+            let inner_start = quaternions_of(&multigrid.to_internal(&flat));
+            let image = multigrid.to_internal(&image);
             let mut inverse = MultigridInverse {
-                system,
-                shift,
                 multigrid,
                 tolerance: params.inner_tolerance,
                 max_iterations: max_inner,
             };
-            let out = solve_unit_field(system, start, image, &mut inverse, &options, check)?;
+            let mut out = solve_unit_field(&inner_start, image, &mut inverse, &options, check)?;
+            let mg = &inverse.multigrid;
+            let flat: Vec<f64> = out.solution.quaternions.iter().flat_map(|q| *q).collect();
+            out.solution.quaternions = quaternions_of(&mg.to_external(&flat));
             // A hierarchy that has drifted too far from the matrix (too many
             // inner iterations per solve) is dropped and rebuilt next time.
             let per_solve = out.inner_iterations as f64 / out.solution.iterations.max(1) as f64;
@@ -252,9 +248,16 @@ fn solve_unit(
             out
         }
     };
+    let flat: Vec<f64> = out.solution.quaternions.iter().flat_map(|q| *q).collect();
+    out.solution.eigenvalue = rayleigh_quotient(system, &flat);
     stats.inner_iterations += out.inner_iterations;
-    ws.solvers.keep_image(out.image);
     Ok(out.solution)
+}
+
+fn quaternions_of(flat: &[f64]) -> Vec<Quat> {
+    flat.chunks_exact(4)
+        .map(|c| [c[0], c[1], c[2], c[3]])
+        .collect()
 }
 
 /// The relaxed field: the smallest eigenvector ([`crate::field_eigenvector`]).
@@ -278,11 +281,18 @@ fn solve_relaxed(
             };
             stats.setup_s += setup.elapsed().as_secs_f64();
             let mut scratch = Vec::new();
-            solve_field(system, start, &mut |r| pre.apply(r, &mut scratch), tol, max_it, check)?
+            solve_field(
+                system,
+                start,
+                &mut |r| pre.apply(r, &mut scratch),
+                tol,
+                max_it,
+                check,
+            )?
         }
         FieldSolver::Multigrid => {
             let shift = params.shift * system.norm_bound();
-            let (mut multigrid, served) =
+            let (multigrid, served) =
                 ws.solvers
                     .multigrid(system, shift, params.refactor_every, stats)?;
             stats.setup_s += setup.elapsed().as_secs_f64();

@@ -1,19 +1,27 @@
 //! Stage I (Sec. 4-5): quaternion field, Poisson map and successive rounding of axis labels.
 //!
 //! - [`quaternion`]: Hamilton quaternions and the alignment block `A` (Sec. 5.2).
-//! - [`quaternion_field`]: the field's eigenproblem and its preconditioners (Sec. 5.1-5.2).
-//! - [`lobpcg`]: the smallest-eigenpair solver.
+//! - [`quaternion_field`]: the field's quadratic form `M` (Sec. 5.1-5.2).
+//! - [`unit_field`]: the field of unit quaternions per tet, the default.
+//! - [`field_eigenvector`], [`lobpcg`]: the paper's relaxed field (one global norm).
+//! - [`multigrid`] ([`multigrid_fine`], [`aggregation`], [`block_sparse`]) and
+//!   [`pcg`]: the preconditioned solves with `M + s I`.
+//! - [`sparse_cholesky`]: direct factorizations (Poisson matrix, the exact solver).
 //! - [`poisson_map`]: the map f (Sec. 5.3), factored once per mesh.
-//! - [`boundary_chart`]: chart adjacency of boundary facets, the seed edge, mapped normals.
+//! - [`boundary_chart`]: chart adjacency of boundary facets, the seed edge, mapped normals, the front.
+//! - [`field_solve`]: one solve of field and map for a set of labels.
 //! - [`successive_rounding`]: the rounding loop (Sec. 5), resumable per iteration.
-//! - [`stages`]: the `quaternion_field` ("intrinsic") and `rounding` ("successive") stages.
+//! - [`stages`], [`stage_params`]: the `quaternion_field` ("intrinsic") and
+//!   `rounding` ("successive") stages and their parameters.
 
+pub mod aggregation;
 pub mod block_sparse;
 pub mod boundary_chart;
 pub mod field_eigenvector;
 pub mod field_solve;
 pub mod lobpcg;
 pub mod multigrid;
+pub mod multigrid_fine;
 pub mod pcg;
 pub mod poisson_map;
 pub mod quaternion;

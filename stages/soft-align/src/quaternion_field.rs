@@ -220,8 +220,9 @@ impl<'a> FieldSystem<'a> {
     pub fn fine_matrix(&self, shift: f64) -> crate::multigrid::FineMatrix {
         let diagonal = (0..self.graph.tets())
             .map(|t| {
-                let mut d =
-                    crate::block_sparse::scaled_identity(self.graph.neighbors(t).len() as f64 + shift);
+                let mut d = crate::block_sparse::scaled_identity(
+                    self.graph.neighbors(t).len() as f64 + shift,
+                );
                 if let Some(b) = &self.blocks[t] {
                     for r in 0..4 {
                         for c in 0..4 {
@@ -286,4 +287,3 @@ pub struct FieldSolution {
     /// Whether the tolerance was met.
     pub converged: bool,
 }
-

@@ -25,7 +25,9 @@ pub fn rounding_params(params: &Params) -> Result<RoundingParams, StageError> {
             .min(u32::MAX as usize) as u32,
         max_steps: params.usize("max_steps", d.max_steps)?,
         reach: params.f64("reach", d.reach)?,
-        confidence_angle: params.f64("confidence_angle", d.confidence_angle)?,
+        tie_angle: params.f64("tie_angle", d.tie_angle)?,
+        ring_normals: params.bool("ring_normals", d.ring_normals)?,
+        cure_islands: params.bool("cure_islands", d.cure_islands)?,
         unit_per_tet: params.bool("unit", d.unit_per_tet)?,
         solver,
         shift: params.f64("shift", d.shift)?,
@@ -59,10 +61,10 @@ pub fn rounding_params(params: &Params) -> Result<RoundingParams, StageError> {
             p.reach
         )));
     }
-    if !(p.confidence_angle > 0.0 && p.confidence_angle <= 90.0) {
+    if !(p.tie_angle >= 0.0 && p.tie_angle < 90.0) {
         return Err(StageError::InvalidParameter(format!(
-            "confidence_angle = {} must lie in (0, 90] degrees",
-            p.confidence_angle
+            "tie_angle = {} must lie in [0, 90) degrees",
+            p.tie_angle
         )));
     }
     for (name, value) in [

@@ -172,7 +172,7 @@ impl Stage for IntrinsicField {
             &next,
             "intrinsic",
             &stats,
-            json!({ "solver": p.solver.name(), "omega": p.omega }),
+            json!({ "solver": p.solver.name(), "unit": p.unit_per_tet, "omega": p.omega }),
         );
         next.report.insert("labeling".into(), report);
         ctx.progress(Some(1.0), "quaternion field solved");
@@ -262,6 +262,7 @@ impl Stage for SuccessiveRounding {
             .unwrap_or(0.0);
         let extra = json!({
             "solver": p.solver.name(),
+            "unit": p.unit_per_tet,
             "omega": p.omega,
             "recheck": p.recheck,
             "reach": p.reach,
@@ -348,6 +349,11 @@ mod tests {
             ("solver", "magic"),
             ("recheck", "maybe"),
             ("reach", "-0.1"),
+            ("tie_angle", "90"),
+            ("angle_tolerance", "0"),
+            ("inner_iterations", "0"),
+            ("shift", "nan"),
+            ("unit", "2"),
         ] {
             let e = run(
                 &SuccessiveRounding,

@@ -1,10 +1,20 @@
 //! Successive rounding of the axis labels (Sec. 5): starting from a seed
 //! pair at the most right-angled edge, every iteration fixes the unlabelled
-//! boundary facets next to labelled ones to the axis closest to their normal
-//! under the current map f, re-checks earlier choices, and re-solves the
-//! quaternion field (Sec. 5.1-5.2) and the map (Sec. 5.3). Voids follow the
-//! outer boundary. Every choice depends on element indices and intrinsic
-//! geometry only, so the labels do not depend on the input's orientation.
+//! boundary facets next to labelled ones (and those within a geodesic
+//! `reach` of them) to the axis closest to their normal under the current
+//! map f, re-checks earlier choices, and re-solves the quaternion field
+//! (Sec. 5.1-5.2) and the map (Sec. 5.3). Voids follow the outer boundary.
+//!
+//! Two refinements keep the labels clean when a step fixes several rings:
+//! front facets are decided nearest first, by the mapped normal of their
+//! ring of facets, a near tie going to the axis more labelled neighbours
+//! carry; and re-checking relabels isolated facets (a patch of one) by
+//! their ring. Measured without them at the default reach: `sphere-50k`
+//! gets 12 patches and 13 corners (six patches of one or two facets),
+//! `torus` 5 patches (one of a single facet); with them 6 / 8 and 4 / 0.
+//!
+//! Every choice depends on element indices and intrinsic geometry only, so
+//! the labels do not depend on the input's orientation.
 
 use std::time::Instant;
 
@@ -30,13 +40,22 @@ pub struct RoundingParams {
     pub max_label_changes: u32,
     /// Iterations per call; 0 runs to completion.
     pub max_steps: usize,
-    /// Besides the ring of neighbours, each iteration also fixes facets within
-    /// this geodesic distance of the labelled ones, as a fraction of the
-    /// square root of the boundary area (0: one ring per iteration).
+    /// Besides the ring of neighbours (the paper's front), each iteration
+    /// also fixes the facets within this geodesic distance of that ring, as
+    /// a fraction of the square root of the boundary area (0: one ring per
+    /// iteration). A distance rather than a number of rings keeps the
+    /// number of iterations independent of the resolution.
     pub reach: f64,
-    /// Beyond the first ring the front only takes facets whose normal under
-    /// f lies within this angle (degrees) of an axis (90: every facet).
-    pub confidence_angle: f64,
+    /// A front facet whose two closest axes lie within this angle (degrees)
+    /// takes the one more of its labelled neighbours carry (0: always the
+    /// closest).
+    pub tie_angle: f64,
+    /// Front facets are labelled by the normal of their ring of facets under
+    /// f (see [`BoundaryChart::mapped_ring_normal`]) rather than their own.
+    pub ring_normals: bool,
+    /// Re-checking relabels a facet none of whose labelled neighbours share
+    /// its label by the normal of its ring of facets under f.
+    pub cure_islands: bool,
     /// Solve for a unit quaternion per tet ([`crate::unit_field`]) rather
     /// than the relaxed eigenvector ([`crate::field_eigenvector`]).
     pub unit_per_tet: bool,
@@ -62,7 +81,10 @@ pub struct RoundingParams {
     /// inner solve stops early.
     pub inner_tolerance: f64,
     /// Multigrid: reuse a hierarchy (with its finest matrix updated) for up
-    /// to this many solves (1: rebuild every solve).
+    /// to this many solves (1: rebuild every solve, keeping only its
+    /// numbering and aggregates). Measured on `knot-50k` and `torus-50k`:
+    /// reuse over 5 solves needs 1.7-1.9x the unit iterations of rebuilding
+    /// every solve, which costs more than the builds it saves.
     pub refactor_every: usize,
     /// Multigrid: rebuild early once an inner solve needs more than this
     /// many iterations on average.
@@ -76,17 +98,19 @@ impl Default for RoundingParams {
             recheck: true,
             max_label_changes: 3,
             max_steps: 0,
-            reach: 0.0,
-            confidence_angle: 90.0,
+            reach: 0.05,
+            tie_angle: 5.0,
+            ring_normals: true,
+            cure_islands: true,
             unit_per_tet: true,
             solver: FieldSolver::Multigrid,
             shift: 1e-9,
             tolerance: 1e-9,
             max_solver_iterations: 500,
-            angle_tolerance: 1e-2,
+            angle_tolerance: 3e-3,
             max_unit_iterations: 50,
             anderson_memory: 5,
-            inner_iterations: 1,
+            inner_iterations: 2,
             inner_tolerance: 1e-3,
             refactor_every: 1,
             refactor_iterations: 30,
@@ -244,7 +268,18 @@ pub fn rounding_step(
             // error, and re-checking by them cascades (measured on `torus`:
             // 947 changes and 194 patches instead of 0 and 4).
             let n = crate::quaternion::rotate(&state.quaternions[ws.tets[b]], &ws.normals[b]);
-            let axis = Axis::closest(&n);
+            let mut axis = Axis::closest(&n);
+            // An isolated facet (two or more labelled chart neighbours, none
+            // with its label) would be a patch of its own, and the penalty
+            // holds the field to it; its ring of neighbours decides instead.
+            let neighbours = ws.boundary.neighbors[b]
+                .iter()
+                .filter_map(|&s| if s == NONE { None } else { state.labels[s] });
+            let (count, same) =
+                neighbours.fold((0, 0), |(c, k), l| (c + 1, k + usize::from(l == old)));
+            if params.cure_islands && axis == old && count >= 2 && same == 0 {
+                axis = Axis::closest(&ws.boundary.mapped_ring_normal(b, &state.map));
+            }
             if axis != old {
                 next[b] = Some(axis);
                 state.label_changes[b] += 1;
@@ -261,19 +296,20 @@ pub fn rounding_step(
     if let Some(c) = current {
         let started = (0..nb).any(|b| labelled[b] && ws.boundary.component[b] == c);
         let reach = params.reach * ws.length_scale;
-        let confident = params.confidence_angle.to_radians().cos();
-        let admit = |b: usize| {
-            let n = ws.boundary.mapped_normal(b, &state.map);
-            n.x.abs().max(n.y.abs()).max(n.z.abs()) >= confident
-        };
         let front = if started {
-            ws.boundary.front(&labelled, c, reach, &admit)
+            ws.boundary.front(&labelled, c, reach)
         } else {
             Vec::new()
         };
         if !front.is_empty() {
+            let tie = params.tie_angle.to_radians();
             for &b in &front {
-                next[b] = Some(closest_axis(ws, &state.map, b));
+                let n = if params.ring_normals {
+                    ws.boundary.mapped_ring_normal(b, &state.map)
+                } else {
+                    ws.boundary.mapped_normal(b, &state.map)
+                };
+                next[b] = Some(front_axis(ws, &next, b, &n, tie));
             }
             outcome.fixed += front.len();
         } else {
@@ -320,6 +356,35 @@ pub fn rounding_step(
     outcome.solved = true;
     state.complete = state.labels.iter().all(|l| l.is_some()) && !params.recheck;
     Ok(outcome)
+}
+
+/// The label of front facet `b` with image normal `n`: the closest axis,
+/// unless the second closest is within `tie` radians of it and more of the
+/// facet's labelled chart neighbours carry that one. A near tie is a facet
+/// on the border between two patches, where the map's element-level noise
+/// would otherwise decide, and a facet that disagrees with all its
+/// neighbours is a patch of its own.
+fn front_axis(ws: &Workspace, labels: &[Option<Axis>], b: usize, n: &Vec3, tie: f64) -> Axis {
+    let mut order: Vec<(f64, Axis)> = Axis::ALL
+        .iter()
+        .map(|&a| (a.vector().dot(n).clamp(-1.0, 1.0).acos(), a))
+        .collect();
+    order.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.index().cmp(&y.1.index())));
+    let [(d0, best), (d1, second)] = [order[0], order[1]];
+    if d1 - d0 >= tie {
+        return best;
+    }
+    let votes = |a: Axis| {
+        ws.boundary.neighbors[b]
+            .iter()
+            .filter(|&&s| s != NONE && labels[s] == Some(a))
+            .count()
+    };
+    if votes(second) > votes(best) {
+        second
+    } else {
+        best
+    }
 }
 
 fn closest_axis(ws: &Workspace, map: &[Vec3], b: usize) -> Axis {

@@ -1,7 +1,16 @@
 //! The smoothest field of *unit* quaternions per tet (Sec. 5.1-5.2 before
 //! the paper's relaxation): minimise `q^T M q` subject to `|q_i| = 1` for
-//! every tet, by projected inverse iteration `q <- normalise_i((M + s I)^-1 q)`
-//! started from the previous field.
+//! every tet, by projected inverse iteration
+//! `q <- normalise_i((M + s I)^-1 q)` from the previous field, each inverse
+//! applied only approximately (a few preconditioned conjugate gradient
+//! steps from the previous image) and the iterates mixed by Anderson
+//! acceleration. With exact inverses this is the convex-concave procedure
+//! for `E(z) = z^T (M + s I) z / 2 - sum_i |z_i|` (the concave term is
+//! replaced by its tangent `-sum_i q_i . z_i` at `q_i = z_i / |z_i|`, whose
+//! minimiser is `z = (M + s I)^-1 q`), so `E` decreases and a fixed point is
+//! a stationary point of `E`; the field is the direction of `z` per tet.
+//! The reward for magnitude is linear and per tet, so the optimum spreads
+//! over every tet rather than concentrating where the field is cheapest.
 //!
 //! Why not the relaxed eigenvector itself: with one global norm, a field
 //! that vanishes satisfies every homogeneous constraint `A_i q_i = 0`, so
@@ -14,13 +23,12 @@
 //! apart (174 patches, 131 corners); on `torus` the median magnitude falls
 //! to 1e-3 of the largest, which is why only very tight tolerances kept it
 //! right. Normalising every tet after every inverse iteration keeps the
-//! field unit everywhere; each iteration decreases the smoothness energy
-//! (the inverse step minimises it against the previous field, normalising
-//! shortens neither term once every `|q_i| >= 1`), and it needs no tight
-//! tolerance because no part of the field is exponentially small.
+//! field unit everywhere, so no part of it is exponentially small and the
+//! inner solves need no tight tolerance.
 
 use polycube_pipeline::StageError;
 
+use crate::multigrid::Multigrid;
 use crate::quaternion::{Quat, normalized};
 use crate::quaternion_field::{FieldSolution, FieldSystem};
 
@@ -44,34 +52,26 @@ impl ShiftedInverse for ExactInverse {
 }
 
 /// `(M + s I)^-1` by conjugate gradients preconditioned with a multigrid
-/// cycle, to a relative residual.
+/// cycle, to a relative residual, on vectors in the hierarchy's own tet
+/// order ([`Multigrid::to_internal`]): the sweeps over the matrix then stay
+/// in cache, which the input's numbering does not allow.
 #[derive(Debug)]
-pub struct MultigridInverse<'a> {
-    /// The system `M`.
-    pub system: &'a FieldSystem<'a>,
-    /// The shift `s`.
-    pub shift: f64,
-    /// The cycle for `M + s I`.
-    pub multigrid: crate::multigrid::Multigrid,
+pub struct MultigridInverse {
+    /// The cycle for `M + s I`, which also holds that matrix.
+    pub multigrid: Multigrid,
     /// Relative residual to reach.
     pub tolerance: f64,
     /// Iteration limit.
     pub max_iterations: usize,
 }
 
-impl ShiftedInverse for MultigridInverse<'_> {
+impl ShiftedInverse for MultigridInverse {
     fn solve(&mut self, rhs: &[f64], out: &mut [f64]) -> Result<usize, StageError> {
-        let (system, shift) = (self.system, self.shift);
-        let apply = |x: &[f64], y: &mut [f64]| {
-            system.apply(x, y);
-            for (yi, xi) in y.iter_mut().zip(x) {
-                *yi += shift * xi;
-            }
-        };
-        let mg = &mut self.multigrid;
+        let mg = &self.multigrid;
+        let fine = mg.fine_matrix();
         let (iterations, _) = crate::pcg::pcg(
-            &apply,
-            &mut |r: &[f64], z: &mut [f64]| mg.apply(r, z),
+            &|x: &[f64], y: &mut [f64]| fine.apply(x, y),
+            &mut |r: &[f64], z: &mut [f64]| mg.apply_internal(r, z),
             rhs,
             out,
             self.tolerance,
@@ -137,36 +137,104 @@ pub struct UnitFieldOptions {
     pub memory: usize,
 }
 
-/// The Anderson weights: `gamma` minimising `|f - sum_k gamma_k df_k|`, by
-/// the (regularised) normal equations of the few history columns.
-fn mixing(history: &std::collections::VecDeque<[Vec<f64>; 3]>, f: &[f64]) -> Option<Vec<f64>> {
-    let m = history.len();
-    if m == 0 {
-        return None;
-    }
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(u, v)| u * v).sum::<f64>();
-    let mut a = nalgebra::DMatrix::<f64>::zeros(m, m);
-    let mut rhs = nalgebra::DVector::<f64>::zeros(m);
-    for i in 0..m {
-        rhs[i] = dot(&history[i][1], f);
-        for j in 0..=i {
-            let v = dot(&history[i][1], &history[j][1]);
-            a[(i, j)] = v;
-            a[(j, i)] = v;
-        }
-    }
-    let trace: f64 = (0..m).map(|i| a[(i, i)]).sum();
-    for i in 0..m {
-        a[(i, i)] += 1e-10 * trace + 1e-300;
-    }
-    let gamma = a.cholesky()?.solve(&rhs);
-    gamma.iter().all(|g| g.is_finite()).then(|| gamma.iter().copied().collect())
+/// The last differences of Anderson acceleration: per column the change of
+/// the iterate `g`, of the residual `f = g - x` and of the image `y`, with
+/// the Gram matrix of the residual changes kept up to date column by column.
+#[derive(Debug, Default)]
+struct AndersonHistory {
+    columns: std::collections::VecDeque<[Vec<f64>; 3]>,
+    gram: std::collections::VecDeque<std::collections::VecDeque<f64>>,
+    spare: Vec<[Vec<f64>; 3]>,
 }
 
-/// The angle of the rotation between unit quaternions `p` and `q`.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(u, v)| u * v).sum()
+}
+
+impl AndersonHistory {
+    /// Forgets every column (their buffers are kept for reuse).
+    fn clear(&mut self) {
+        self.spare.extend(self.columns.drain(..));
+        self.gram.clear();
+    }
+
+    /// A buffer for the next column, evicting the oldest one beyond `memory`.
+    fn buffer(&mut self, memory: usize, len: usize) -> [Vec<f64>; 3] {
+        if self.columns.len() >= memory {
+            self.gram.pop_front();
+            for row in &mut self.gram {
+                row.pop_front();
+            }
+            if let Some(c) = self.columns.pop_front() {
+                return c;
+            }
+        }
+        self.spare
+            .pop()
+            .unwrap_or_else(|| [vec![0.0; len], vec![0.0; len], vec![0.0; len]])
+    }
+
+    fn push(&mut self, column: [Vec<f64>; 3]) {
+        let dots: Vec<f64> = self
+            .columns
+            .iter()
+            .map(|c| dot(&c[1], &column[1]))
+            .collect();
+        for (row, &d) in self.gram.iter_mut().zip(&dots) {
+            row.push_back(d);
+        }
+        let mut own: std::collections::VecDeque<f64> = dots.into();
+        own.push_back(dot(&column[1], &column[1]));
+        self.gram.push_back(own);
+        self.columns.push_back(column);
+    }
+
+    /// The weights `gamma` minimising `|f - sum_k gamma_k df_k|`, by the
+    /// (regularised) normal equations of the few columns.
+    fn weights(&self, f: &[f64]) -> Option<Vec<f64>> {
+        let m = self.columns.len();
+        if m == 0 {
+            return None;
+        }
+        let mut a = nalgebra::DMatrix::<f64>::from_fn(m, m, |i, j| self.gram[i][j]);
+        let rhs =
+            nalgebra::DVector::<f64>::from_iterator(m, self.columns.iter().map(|c| dot(&c[1], f)));
+        let trace: f64 = (0..m).map(|i| a[(i, i)]).sum();
+        for i in 0..m {
+            a[(i, i)] += 1e-10 * trace + 1e-300;
+        }
+        let gamma = a.cholesky()?.solve(&rhs);
+        gamma
+            .iter()
+            .all(|g| g.is_finite())
+            .then(|| gamma.iter().copied().collect())
+    }
+
+    /// `x -= sum_k gamma_k dg_k` and `y -= sum_k gamma_k dy_k` in one pass.
+    fn mix(&self, gamma: &[f64], x: &mut [f64], y: &mut [f64]) {
+        for i in 0..x.len() {
+            let (mut dx, mut dy) = (0.0, 0.0);
+            for (k, c) in self.columns.iter().enumerate() {
+                dx += gamma[k] * c[0][i];
+                dy += gamma[k] * c[2][i];
+            }
+            x[i] -= dx;
+            y[i] -= dy;
+        }
+    }
+}
+
+/// The angle of the rotation between unit quaternions `p` and `q`, from
+/// the chord between them (the arc cosine of their dot product cannot
+/// resolve angles below about 1e-8).
 pub fn rotation_angle(p: &Quat, q: &Quat) -> f64 {
     let d: f64 = (0..4).map(|k| p[k] * q[k]).sum();
-    2.0 * d.abs().min(1.0).acos()
+    let s = if d < 0.0 { -1.0 } else { 1.0 };
+    let chord = (0..4)
+        .map(|k| (p[k] - s * q[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    4.0 * (0.5 * chord).min(1.0).asin()
 }
 
 /// What [`solve_unit_field`] returns.
@@ -176,58 +244,60 @@ pub struct UnitFieldResult {
     pub solution: FieldSolution,
     /// Inner iterations of the inverse, summed.
     pub inner_iterations: usize,
-    /// The last image `(M + s I)^-1 q` before normalising (the field is its
-    /// per-tet direction): the initial guess of a following solve.
+    /// The last image `(M + s I)^-1 q` before normalising; the field is its
+    /// per-tet direction.
     pub image: Vec<f64>,
 }
 
-/// Runs projected inverse iteration on `system` from `start` (one unit
-/// quaternion per tet). `inverse` applies `(M + s I)^-1`, from `image` as
-/// its first initial guess when given and consistent with `start` (the
-/// image of an earlier solve that ended in `start`); `check` may abort.
+/// The first initial guess of a solve from `start` (one quaternion per
+/// tet): `start` scaled by the inverse Rayleigh quotient of `system`,
+/// exact when `start` is an eigenvector. (The last image of the previous
+/// rounding step is a worse guess, measured: 8-25% more iterations on the
+/// 50K-tet knot, torus and sphere; the new constraints change its scale
+/// where they act.)
+pub fn initial_image(system: &FieldSystem, start: &[Quat]) -> Vec<f64> {
+    let x: Vec<f64> = start.iter().flat_map(|q| normalized(q)).collect();
+    let rq = if x.len() == system.dimension() {
+        rayleigh_quotient(system, &x)
+    } else {
+        0.0
+    };
+    let scale = if rq > 0.0 { 1.0 / rq } else { 1.0 };
+    x.iter().map(|v| scale * v).collect()
+}
+
+/// Runs projected inverse iteration from `start` (one unit quaternion per
+/// tet). `inverse` applies `(M + s I)^-1`, from `image` as its first
+/// initial guess (see [`initial_image`]); `check` may abort. The result's
+/// `eigenvalue` is left at zero for the caller, who has `M`.
 pub fn solve_unit_field(
-    system: &FieldSystem,
     start: &[Quat],
-    image: Option<Vec<f64>>,
+    image: Vec<f64>,
     inverse: &mut dyn ShiftedInverse,
     options: &UnitFieldOptions,
     check: &dyn Fn() -> Result<(), StageError>,
 ) -> Result<UnitFieldResult, StageError> {
-    let n = system.dimension() / 4;
-    if start.len() != n {
+    let n = start.len();
+    if image.len() != 4 * n {
         return Err(StageError::Failed(format!(
-            "a start field of {} quaternions for a mesh of {n} tets",
-            start.len()
+            "an initial image of {} values for {n} tets",
+            image.len()
         )));
     }
     let mut x: Vec<f64> = start
         .iter()
         .flat_map(|q| normalized(q).into_iter())
         .collect();
-    // An earlier image is only a good guess if its directions are `start`.
-    let consistent = |y: &Vec<f64>| {
-        y.len() == 4 * n
-            && (0..n).all(|t| {
-                let raw = [y[4 * t], y[4 * t + 1], y[4 * t + 2], y[4 * t + 3]];
-                let old = [x[4 * t], x[4 * t + 1], x[4 * t + 2], x[4 * t + 3]];
-                let d: f64 = (0..4).map(|k| normalized(&raw)[k] * old[k]).sum();
-                d > 1.0 - 1e-12
-            })
-    };
-    let mut y = image.filter(consistent).unwrap_or_else(|| {
-        // Else x scaled by the inverse Rayleigh quotient.
-        let rq = rayleigh_quotient(system, &x);
-        let scale = if rq > 0.0 { 1.0 / rq } else { 1.0 };
-        x.iter().map(|v| scale * v).collect()
-    });
+    let mut y = image;
     let mut iterations = 0;
     let mut inner = 0;
     let mut change = f64::INFINITY;
     // Anderson acceleration: the iteration converges linearly (measured on
     // `torus`: the change shrinks by 0.87 per iteration), slowed by a few
     // soft modes; mixing the last iterates cancels them.
-    let mut history: std::collections::VecDeque<[Vec<f64>; 3]> = Default::default();
-    let mut previous: Option<[Vec<f64>; 3]> = None;
+    let mut history = AndersonHistory::default();
+    let mut previous = [vec![0.0; 4 * n], vec![0.0; 4 * n], vec![0.0; 4 * n]];
+    let mut have_previous = false;
     let mut best_residual = f64::INFINITY;
     let mut g = vec![0.0; 4 * n];
     let mut f = vec![0.0; 4 * n];
@@ -247,7 +317,11 @@ pub fn solve_unit_field(
             let raw = [y[4 * t], y[4 * t + 1], y[4 * t + 2], y[4 * t + 3]];
             // A tet the inverse maps to (numerically) zero keeps its rotation.
             let scale = raw.iter().map(|c| c * c).sum::<f64>().sqrt();
-            let new = if scale > 1e-300 { normalized(&raw) } else { old };
+            let new = if scale > 1e-300 {
+                normalized(&raw)
+            } else {
+                old
+            };
             change = change.max(rotation_angle(&old, &new));
             g[4 * t..4 * t + 4].copy_from_slice(&new);
         }
@@ -259,52 +333,53 @@ pub fn solve_unit_field(
         if residual > 2.0 * best_residual {
             // The mixture went astray: restart from the plain iterate.
             history.clear();
-            previous = None;
+            have_previous = false;
         }
         best_residual = best_residual.min(residual);
-        if let Some([gp, fp, yp]) = previous.take() {
-            let dg: Vec<f64> = g.iter().zip(&gp).map(|(a, b)| a - b).collect();
-            let df: Vec<f64> = f.iter().zip(&fp).map(|(a, b)| a - b).collect();
-            let dy: Vec<f64> = y.iter().zip(&yp).map(|(a, b)| a - b).collect();
-            if history.len() == options.memory {
-                history.pop_front();
+        if have_previous && options.memory > 0 {
+            let mut d = history.buffer(options.memory, 4 * n);
+            for i in 0..4 * n {
+                d[0][i] = g[i] - previous[0][i];
+                d[1][i] = f[i] - previous[1][i];
+                d[2][i] = y[i] - previous[2][i];
             }
-            if options.memory > 0 {
-                history.push_back([dg, df, dy]);
-            }
+            history.push(d);
         }
-        previous = Some([g.clone(), f.clone(), y.clone()]);
+        previous[0].copy_from_slice(&g);
+        previous[1].copy_from_slice(&f);
+        previous[2].copy_from_slice(&y);
+        have_previous = true;
         x.copy_from_slice(&g);
-        if let Some(gamma) = mixing(&history, &f) {
-            for (k, [dg, _, dy]) in history.iter().enumerate() {
-                for i in 0..4 * n {
-                    x[i] -= gamma[k] * dg[i];
-                    y[i] -= gamma[k] * dy[i];
-                }
-            }
+        if let Some(gamma) = history.weights(&f) {
+            history.mix(&gamma, &mut x, &mut y);
             for c in x.chunks_exact_mut(4) {
                 let q = normalized(&[c[0], c[1], c[2], c[3]]);
                 c.copy_from_slice(&q);
             }
         }
-        if std::env::var("UFDEBUG").is_ok() {
-            eprintln!("    unit it {iterations} change {change:.3e} rq {:.6e}", rayleigh_quotient(system, &x));
-        }
     }
-    let quaternions: Vec<Quat> = x
+    // The result is the last plain iterate with its image (whose
+    // directions it is), not the mixture formed after it.
+    let (field, image) = if have_previous {
+        let [g, _, y] = previous;
+        (g, y)
+    } else {
+        (x, y)
+    };
+    let quaternions: Vec<Quat> = field
         .chunks_exact(4)
         .map(|c| [c[0], c[1], c[2], c[3]])
         .collect();
     Ok(UnitFieldResult {
         solution: FieldSolution {
-            eigenvalue: rayleigh_quotient(system, &x),
+            eigenvalue: 0.0,
             quaternions,
             iterations,
             relative_residual: change,
             converged: change <= options.tolerance,
         },
         inner_iterations: inner,
-        image: y,
+        image,
     })
 }
 
@@ -316,3 +391,7 @@ pub fn rayleigh_quotient(system: &FieldSystem, x: &[f64]) -> f64 {
     let den: f64 = x.iter().map(|a| a * a).sum();
     if den > 0.0 { num / den } else { 0.0 }
 }
+
+#[cfg(test)]
+#[path = "unit_field_tests.rs"]
+mod tests;

@@ -109,13 +109,16 @@ fn hollow_box_labels_its_void_as_an_inner_cube() {
     assert_eq!((p, c), (12, 16));
 }
 
+/// The trefoil tube unrolls like the torus: no corners (measured: 1 patch,
+/// the four sides closing up through a quarter-turn transition; MODELS.md's
+/// 4 patches close with the identity).
 #[test]
-#[ignore = "knot has 18.6K tets (about 3 minutes in release) and currently fails: measured 174 patches, 131 corners"]
-fn knot_has_fewer_corners_than_extrinsic() {
+fn knot_unrolls_without_corners() {
     let Some((_, c, e)) = counts("knot") else {
         return;
     };
-    assert!(c < e, "intrinsic {c} corners vs extrinsic {e}");
+    assert_eq!(c, 0, "intrinsic {c} corners vs extrinsic {e}");
+    assert!(c < e);
 }
 
 /// The labels of two runs agree facet by facet up to one cube rotation.
@@ -149,18 +152,42 @@ fn random_rotations_give_the_same_labels() {
     }
 }
 
-/// The settings large meshes get by default (one factorization reused as the
-/// preconditioner, a farther-reaching front) keep the labels on a model
-/// where they matter. Measured also: cube, sphere, twisted_bar, c_shape and
-/// square_torus keep their counts; torus drops to 5 patches and 2 corners.
+/// The default front (one ring plus a geodesic reach per step) against
+/// the paper's one ring per step: the same patch and corner counts with
+/// far fewer steps.
 #[test]
-fn reusing_the_field_factorization_keeps_bent_tube_a_box() {
-    let Some(mesh) = load("bent_tube.mesh") else {
+fn a_geometric_front_gives_the_counts_of_one_ring_per_step() {
+    for name in ["torus", "bent_tube"] {
+        let Some(mesh) = load(&format!("{name}.mesh")) else {
+            return;
+        };
+        let state = cut_state(mesh);
+        let ring = run_stage1(&state, &Params::from_pairs([("reach", "0")]));
+        let reach = run_stage1(&state, &Params::default());
+        let (a, b) = (structure(&ring), structure(&reach));
+        assert_eq!(
+            (a.patch_count, a.corners.len()),
+            (b.patch_count, b.corners.len()),
+            "{name}"
+        );
+        let steps = |s: &polycube_pipeline::PipelineState| s.rounding.as_ref().unwrap().iterations;
+        assert!(
+            2 * steps(&reach) < steps(&ring),
+            "{name}: {} steps vs {} with one ring",
+            steps(&reach),
+            steps(&ring)
+        );
+    }
+}
+
+/// The paper's relaxed field (one global norm) is still available and
+/// labels a cube.
+#[test]
+fn the_relaxed_field_labels_a_cube() {
+    let Some(mesh) = load("cube.mesh") else {
         return;
     };
-    let params = Params::from_pairs([("refactor_every", "1000"), ("reach", "0.03")]);
-    let state = run_stage1(&cut_state(mesh), &params);
+    let state = run_stage1(&cut_state(mesh), &Params::from_pairs([("unit", "false")]));
     let s = structure(&state);
     assert_eq!((s.patch_count, s.corners.len()), (6, 8));
-    assert!(state.report["labeling"]["factorizations"].as_u64().unwrap() < 40);
 }

@@ -1,0 +1,115 @@
+//! Tests of [`crate::multigrid`].
+
+use crate::multigrid::*;
+use crate::quaternion_field::{Alignment, FieldGraph, FieldSystem};
+use crate::test_meshes::cube_mesh;
+use polycube_pipeline::Axis;
+
+/// Every `every`-th boundary facet aligned with its closest axis.
+fn alignments(mesh: &polycube_mesh::TetMesh, every: usize) -> Vec<Alignment> {
+    mesh.conn()
+        .boundary
+        .iter()
+        .step_by(every)
+        .map(|b| Alignment {
+            tet: b.tet,
+            normal: b.normal,
+            axis: Axis::closest(&b.normal),
+        })
+        .collect()
+}
+
+#[test]
+fn the_cycle_is_symmetric_and_preconditions_conjugate_gradients() {
+    let mesh = cube_mesh(6);
+    let graph = FieldGraph::new(&mesh, None);
+    let system = FieldSystem::new(&graph, &alignments(&mesh, 2), 10.0);
+    let shift = 1e-6 * system.norm_bound();
+    let mg = Multigrid::new(system.fine_matrix(shift)).unwrap();
+    assert!(mg.depth() >= 2, "depth {}", mg.depth());
+    let n = system.dimension();
+    let u: Vec<f64> = (0..n)
+        .map(|i| ((i * 7919) % 101) as f64 / 50.0 - 1.0)
+        .collect();
+    let v: Vec<f64> = (0..n)
+        .map(|i| ((i * 104729) % 97) as f64 / 48.0 - 1.0)
+        .collect();
+    let (mut bu, mut bv) = (vec![0.0; n], vec![0.0; n]);
+    mg.apply(&u, &mut bu);
+    mg.apply(&v, &mut bv);
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let (uv, vu) = (dot(&u, &bv), dot(&v, &bu));
+    assert!((uv - vu).abs() < 1e-10 * uv.abs().max(1.0), "{uv} vs {vu}");
+    assert!(dot(&u, &bu) > 0.0);
+    let apply = |x: &[f64], y: &mut [f64]| {
+        system.apply(x, y);
+        for (yi, xi) in y.iter_mut().zip(x) {
+            *yi += shift * xi;
+        }
+    };
+    let mut x = vec![0.0; n];
+    let (iterations, residual) =
+        crate::pcg::pcg(&apply, &mut |r, z| mg.apply(r, z), &u, &mut x, 1e-10, 200);
+    assert!(
+        residual <= 1e-10 && iterations < 60,
+        "{iterations}: {residual}"
+    );
+    let exact = CholeskyFactor::from_lower(n, &system.lower_entries(shift), "test").unwrap();
+    let mut y = u.clone();
+    exact.solve_in_place(&mut y, 1);
+    let err = x
+        .iter()
+        .zip(&y)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(err < 1e-6 * dot(&y, &y).sqrt(), "{err}");
+}
+
+#[test]
+fn updating_the_finest_matrix_keeps_every_level_a_galerkin_product() {
+    let mesh = cube_mesh(6);
+    let graph = FieldGraph::new(&mesh, None);
+    let before = FieldSystem::new(&graph, &alignments(&mesh, 7), 10.0);
+    let after = FieldSystem::new(&graph, &alignments(&mesh, 2), 10.0);
+    let shift = 1e-6 * before.norm_bound();
+    let mut mg = Multigrid::new(before.fine_matrix(shift)).unwrap();
+    assert!(mg.update_fine(&after.fine_matrix(shift)).unwrap());
+    // Recompute every level from the updated finest one and the kept
+    // prolongations.
+    let Operator::Fine(fine) = &mg.levels[0].a else {
+        panic!("the finest level is structured")
+    };
+    let mut a = fine.as_blocks();
+    for l in 0..mg.levels.len() {
+        let p = &mg.levels[l].p;
+        a = p.transpose().multiply(&a.multiply(p));
+        let kept = match mg.levels.get(l + 1) {
+            Some(level) => &level.a,
+            None => &mg.coarsest,
+        };
+        let Operator::Blocks(kept) = kept else {
+            panic!("coarse levels are block matrices")
+        };
+        for i in 0..a.rows() {
+            for k in a.offsets[i]..a.offsets[i + 1] {
+                let j = a.indices[k];
+                let m = (kept.offsets[i]..kept.offsets[i + 1])
+                    .find(|&m| kept.indices[m] == j)
+                    .expect("the same pattern");
+                for q in 0..16 {
+                    let (x, y) = (a.blocks[k][q], kept.blocks[m][q]);
+                    assert!(
+                        (x - y).abs() < 1e-9 * (1.0 + x.abs()),
+                        "level {l}: {x} vs {y}"
+                    );
+                }
+            }
+        }
+    }
+    // A different graph is refused.
+    let other = FieldGraph::new(&cube_mesh(5), None);
+    let other_mesh = cube_mesh(5);
+    let different = FieldSystem::new(&other, &alignments(&other_mesh, 2), 10.0);
+    assert!(!mg.update_fine(&different.fine_matrix(shift)).unwrap());
+}
