@@ -21,11 +21,12 @@ use tonic::transport::Channel;
 use tonic::{Request, Status};
 
 /// The packages the tests run, built by [`binaries`].
-const PACKAGES: [&str; 4] = [
+const PACKAGES: [&str; 5] = [
     "polycube-server",
     "polycube-client",
     "polycube-plugin-panicking-test",
     "polycube-plugin-extrinsic",
+    "polycube-plugin-plain-rounding",
 ];
 
 /// Where the built programs are.
