@@ -1,21 +1,33 @@
-//! Stage II timings on the 50K-tet bench models: transitions, clean-up and
-//! hard alignment, each timed separately (target: under 5 s together).
+//! Stage II timings on the 50K-tet bench models, split into clean-up,
+//! transitions, field re-solve and hard alignment (target: under 5 s
+//! together), with the patches and corners before and after the clean-up.
 //!
 //! Run with `cargo bench -p polycube-hard-align --bench stage2 [-- MODEL...]`.
 //! By default labels come from an extrinsic labelling (closest axis to each
 //! normal, identity field and map): no stage I run is needed, and its ragged
 //! patch borders give the clean-up more to do than stage I's labels. With
 //! `STAGE2_LABELS=stage1` they come from stage I instead (successive rounding;
-//! `STAGE1_SOLVER` exact or scalar, default scalar; `STAGE1_REACH`, default
-//! 0.05), run first and not timed; on 50K tets that currently takes over ten
-//! minutes per model. `STAGE2_RESOLVE=false` skips the field re-solve after
-//! the clean-up (the stage's `resolve_field=false`).
+//! `STAGE1_SOLVER` exact, scalar or multigrid, default multigrid;
+//! `STAGE1_REACH`, default 0.05), run first and timed separately (`stage1_s`,
+//! not part of `stage2_s`). `STAGE2_RESOLVE=false` skips the field re-solve
+//! after the clean-up (the stage's `resolve_field=false`).
+//! `STAGE2_COMPARE_TOLERANCES=1e-5,3e-3,1e-2` re-runs stage II with each
+//! re-solve tolerance (radians) and compares field, map and transitions with
+//! the first one's.
+//! `STAGE2_MODELS=small` runs the ~4K-tet models instead, for comparing
+//! counts with the bench versions.
+//!
+//! Columns: `in_pat/cor` patches/corners of the labels stage II gets,
+//! `relabel` facets the clean-up changed, `pat/cor` patches/corners after
+//! it, `stage2_s` the four parts together, `wall_s` the whole call (with
+//! the input checks); then the re-solve's parts and, on a second line, what
+//! the clean-up did.
 
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use polycube_hard_align::stage::{HardAlignOptions, hard_align};
+use polycube_hard_align::stage::{HardAlignOptions, HardAlignResult, hard_align};
 use polycube_mesh::PreparedMesh;
 use polycube_pipeline::{Axis, PipelineState};
 use polycube_soft_align::successive_rounding::{
@@ -23,10 +35,12 @@ use polycube_soft_align::successive_rounding::{
 };
 
 fn main() {
-    let dir = PathBuf::from(concat!(
+    let small = std::env::var("STAGE2_MODELS").is_ok_and(|v| v == "small");
+    let models = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models/bench"
+        "/../../../shared/models"
     ));
+    let dir = if small { models } else { models.join("bench") };
     if !dir.exists() {
         eprintln!("skipping: {} is missing", dir.display());
         return;
@@ -36,7 +50,8 @@ fn main() {
     println!("field re-solve after clean-up: {resolve}");
     let solver = std::env::var("STAGE1_SOLVER").unwrap_or_else(|_| "multigrid".into());
     let params = RoundingParams {
-        solver: FieldSolver::from_name(&solver).expect("STAGE1_SOLVER is exact or scalar"),
+        solver: FieldSolver::from_name(&solver)
+            .expect("STAGE1_SOLVER is exact, scalar or multigrid"),
         reach: std::env::var("STAGE1_REACH")
             .ok()
             .and_then(|r| r.parse().ok())
@@ -55,22 +70,25 @@ fn main() {
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .expect("bench dir")
         .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mesh"))
         .collect();
     files.sort();
     println!(
-        "{:<16} {:>7} {:>8} {:>11} {:>9} {:>10} {:>9} {:>8} {:>8} {:>10} {:>9} {:>9}",
+        "{:<13} {:>6} {:>8} {:>10} {:>7} {:>9} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>8}  resolve: setup/field/map s, iterations/inner",
         "model",
         "tets",
-        "patches",
-        "corners",
+        "stage1_s",
+        "in_pat/cor",
+        "relabel",
+        "pat/cor",
         "inverted",
-        "max_error",
-        "transit_s",
+        "max_err",
         "clean_s",
+        "transit_s",
+        "resolve_s",
         "align_s",
         "stage2_s",
-        "resolve_s",
-        "setup_s"
+        "wall_s",
     );
     for path in files {
         let name = path
@@ -82,14 +100,13 @@ fn main() {
         if !wanted.is_empty() && !wanted.iter().any(|w| w == &name) {
             continue;
         }
-        let setup = Instant::now();
         let raw = polycube_mesh::io::read_path(&path).expect("model reads");
         let mesh = Arc::new(PreparedMesh::prepare(&raw).expect("model validates"));
         let m = mesh.mesh();
         let cut = match polycube_cut::compute_cut(m) {
             Ok(c) => c,
             Err(e) => {
-                println!("{name:<16} cut failed: {e}");
+                println!("{name:<13} cut failed: {e}");
                 continue;
             }
         };
@@ -110,29 +127,29 @@ fn main() {
                 .map(|b| Some(Axis::closest(&b.normal)))
                 .collect(),
         );
+        let mut stage1_s = None;
         if !extrinsic {
+            let t = Instant::now();
             let cut = state.cut.clone().expect("cut");
             let ws = Workspace::new(&mesh, Some(&cut)).expect("stage I workspace");
             let q = vec![[1.0, 0.0, 0.0, 0.0]; m.tet_count()];
             let map = ws.poisson.solve(&q);
             let mut labeling = initial_labeling(&ws, q, map);
             let mut stats = SolveStats::default();
-            if let Err(e) = run_rounding(
-                &ws,
-                &mut labeling,
-                &RoundingParams::default(),
-                &mut stats,
-                &|| Ok(()),
-                &|_| {},
-            ) {
-                println!("{name:<16} stage I failed: {e}");
+            if let Err(e) =
+                run_rounding(&ws, &mut labeling, &params, &mut stats, &|| Ok(()), &|_| {})
+            {
+                println!("{name:<13} stage I failed: {e}");
                 continue;
             }
             state.labels = Some(labeling.labels);
             state.quaternions = Some(labeling.quaternions);
             state.map = Some(labeling.map);
+            stage1_s = Some(t.elapsed().as_secs_f64());
         }
-        let setup_s = setup.elapsed().as_secs_f64();
+        let before = polycube_pipeline::labeling::state_label_structure(&state)
+            .map(|s| format!("{}/{}", s.patch_count, s.corners.len()))
+            .unwrap_or_default();
         let start = Instant::now();
         let options = HardAlignOptions {
             resolve_field: resolve,
@@ -140,23 +157,124 @@ fn main() {
         };
         match hard_align(&state, &options, &|| Ok(())) {
             Ok(r) => {
-                let total = start.elapsed().as_secs_f64();
+                let wall = start.elapsed().as_secs_f64();
+                let t = &r.times;
+                let resolve = r.resolve_stats.map_or("-".into(), |s| {
+                    format!(
+                        "{:.3}/{:.3} ({:.3} hierarchy)/{:.3}, {}/{}, rotations changed {}{}",
+                        s.setup_s,
+                        s.field_s,
+                        s.preconditioner_s,
+                        s.map_s,
+                        s.iterations,
+                        s.inner_iterations,
+                        s.rotations_changed,
+                        if s.converged { "" } else { " (not converged)" }
+                    )
+                });
                 println!(
-                    "{name:<16} {:>7} {:>8} {:>11} {:>9} {:>10.2e} {:>9.3} {:>8.3} {:>8.3} {:>10.3} {:>9.3} {:>9.2}",
+                    "{name:<13} {:>6} {:>8} {:>10} {:>7} {:>9} {:>8} {:>8.1e} {:>8.3} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>8.3}  {resolve}",
                     m.tet_count(),
-                    r.patches.count(),
-                    r.patches.corners.len(),
+                    stage1_s.map_or("-".into(), |s| format!("{s:.2}")),
+                    before,
+                    r.cleanup.relabeled_facets,
+                    format!("{}/{}", r.patches.count(), r.patches.corners.len()),
                     r.inverted_tets,
                     r.violations.max_relative(),
-                    r.seconds[0],
-                    r.seconds[1],
-                    r.seconds[2],
-                    total,
-                    r.resolve_seconds,
-                    setup_s
+                    t.cleanup,
+                    t.transitions,
+                    t.resolve,
+                    t.alignment,
+                    t.total(),
+                    wall,
                 );
+                let c = &r.cleanup;
+                if c.relabeled_facets > 0 {
+                    println!(
+                        "{:<13} clean-up: {} passes, teeth {}, merged disks {}, opposite contacts {}, merged thin {}, turning points {}",
+                        "",
+                        c.passes,
+                        c.teeth,
+                        c.merged_disks,
+                        c.opposite_contacts,
+                        c.merged_thin,
+                        c.turning_points
+                    );
+                }
             }
-            Err(e) => println!("{name:<16} stage II failed: {e}"),
+            Err(e) => println!("{name:<13} stage II failed: {e}"),
+        }
+        if let Ok(list) = std::env::var("STAGE2_COMPARE_TOLERANCES") {
+            let tolerances: Vec<f64> = list.split(',').filter_map(|t| t.parse().ok()).collect();
+            compare_tolerances(&name, &state, &tolerances);
+        }
+    }
+}
+
+/// Stage II with each re-solve tolerance, compared with the first one's
+/// result: the largest rotation angle between the fields (degrees), the
+/// largest distance between the hard-aligned maps relative to the bounding
+/// box diagonal, and transitions that differ.
+fn compare_tolerances(name: &str, state: &PipelineState, tolerances: &[f64]) {
+    let mut reference: Option<HardAlignResult> = None;
+    for &tolerance in tolerances {
+        let options = HardAlignOptions {
+            resolve_tolerance: tolerance,
+            ..Default::default()
+        };
+        let r = match hard_align(state, &options, &|| Ok(())) {
+            Ok(r) => r,
+            Err(e) => {
+                println!("{name:<13} tolerance {tolerance:.0e}: stage II failed: {e}");
+                continue;
+            }
+        };
+        let Some(stats) = r.resolve_stats else {
+            println!("{name:<13} no re-solve (the clean-up changed no label)");
+            return;
+        };
+        let (angle, distance, rotations) = match &reference {
+            None => (0.0, 0.0, 0),
+            Some(f) => {
+                let (qa, qb) = (f.quaternions.as_deref(), r.quaternions.as_deref());
+                let angle = qa.zip(qb).map_or(f64::NAN, |(qa, qb)| {
+                    qa.iter()
+                        .zip(qb)
+                        .map(|(a, b)| {
+                            let d: f64 = (0..4).map(|k| a[k] * b[k]).sum();
+                            2.0 * d.abs().min(1.0).acos()
+                        })
+                        .fold(0.0, f64::max)
+                });
+                let distance = f
+                    .map
+                    .iter()
+                    .zip(&r.map)
+                    .map(|(a, b)| (a - b).norm())
+                    .fold(0.0, f64::max)
+                    / f.violations.diagonal;
+                let rotations = (f.rounded.rotations.iter())
+                    .zip(&r.rounded.rotations)
+                    .filter(|(a, b)| a != b)
+                    .count();
+                (angle.to_degrees(), distance, rotations)
+            }
+        };
+        println!(
+            "{name:<13} tolerance {tolerance:.0e}: resolve {:.3} s, {} iterations / {} inner{}, field within {angle:.2e} deg, map within {distance:.1e} diag, {rotations} transitions differ, inverted {}, max_err {:.1e}",
+            r.times.resolve,
+            stats.iterations,
+            stats.inner_iterations,
+            if stats.converged {
+                ""
+            } else {
+                " (not converged)"
+            },
+            r.inverted_tets,
+            r.violations.max_relative(),
+        );
+        if reference.is_none() {
+            reference = Some(r);
         }
     }
 }

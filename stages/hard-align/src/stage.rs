@@ -9,11 +9,8 @@ use polycube_pipeline::{
     Transition,
 };
 
-use polycube_soft_align::successive_rounding::{
-    FieldSolver, RoundingParams, SolveStats, Workspace, solve_for_labels,
-};
-
 use crate::cleanup::{CleanupReport, clean_up};
+use crate::field_resolve::resolve_field;
 use crate::hard_alignment::{AlignmentInput, AlignmentSystem};
 use crate::patches::{Patches, find_patches};
 use crate::seams::BoundaryGraph;
@@ -21,15 +18,16 @@ use crate::transitions::{RoundedTransitions, round_transitions};
 use crate::validation::{Violations, inverted_tets, violations};
 
 /// Options of [`hard_align`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HardAlignOptions {
     /// Run the label clean-up before aligning.
     pub cleanup: bool,
-    /// Re-solve the field and map (stage I's solve: omega 10, the scalar
-    /// eigensolver warm-started from the current field, relative residual
-    /// 1e-6, at most 200 iterations) when the clean-up changed labels, so R
-    /// fits the final labels.
+    /// Re-solve the field and map when the clean-up changed labels, so R
+    /// fits the final labels (see [`crate::field_resolve`]).
     pub resolve_field: bool,
+    /// The re-solve stops once no tet's rotation moves by more than this
+    /// in an iteration (radians; see [`crate::field_resolve::RESOLVE_TOLERANCE`]).
+    pub resolve_tolerance: f64,
 }
 
 impl Default for HardAlignOptions {
@@ -37,8 +35,54 @@ impl Default for HardAlignOptions {
         HardAlignOptions {
             cleanup: true,
             resolve_field: true,
+            resolve_tolerance: crate::field_resolve::RESOLVE_TOLERANCE,
         }
     }
+}
+
+/// Wall-clock seconds of the parts of stage II; they add up to the whole
+/// call (up to the input checks).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StageTimes {
+    /// Rounding the transitions and building the boundary graph (twice when
+    /// the field is re-solved).
+    pub transitions: f64,
+    /// The label clean-up and the patches of its labels.
+    pub cleanup: f64,
+    /// Re-solving the field and map after the clean-up (0 when skipped).
+    pub resolve: f64,
+    /// Building and solving the hard-aligned system, and validating it.
+    pub alignment: f64,
+}
+
+impl StageTimes {
+    /// The four parts together.
+    pub fn total(&self) -> f64 {
+        self.transitions + self.cleanup + self.resolve + self.alignment
+    }
+}
+
+/// What the field re-solve after the clean-up did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ResolveStats {
+    /// Seconds building stage I's workspace (mostly the Poisson factor).
+    pub setup_s: f64,
+    /// Seconds in the field solve.
+    pub field_s: f64,
+    /// Of `field_s`, seconds building the multigrid hierarchy.
+    pub preconditioner_s: f64,
+    /// Seconds in the Poisson solve for the map.
+    pub map_s: f64,
+    /// Unit field iterations.
+    pub iterations: usize,
+    /// Inner (conjugate gradient) iterations, summed.
+    pub inner_iterations: usize,
+    /// Whether the field met its tolerance.
+    pub converged: bool,
+    /// Cut patches whose rounded transition rotation differs from the one
+    /// rounded from stage I's field (the clean-up compared labels across
+    /// seams through the old ones).
+    pub rotations_changed: usize,
 }
 
 /// Everything stage II computes.
@@ -64,10 +108,10 @@ pub struct HardAlignResult {
     pub violations: Violations,
     /// Tets with det grad f <= 0.
     pub inverted_tets: usize,
-    /// Seconds spent in transitions, clean-up (with the field re-solve) and alignment.
-    pub seconds: [f64; 3],
-    /// Of the clean-up's seconds, those spent re-solving the field and map.
-    pub resolve_seconds: f64,
+    /// Where the time went.
+    pub times: StageTimes,
+    /// The field re-solve's work, when it ran.
+    pub resolve_stats: Option<ResolveStats>,
 }
 
 impl HardAlignResult {
@@ -93,11 +137,22 @@ impl HardAlignResult {
             },
             "reduced_variables": self.system.variables().len(),
             "free_coordinates": self.system.free_coordinates(),
+            "field_resolve": self.resolve_stats.map(|r| serde_json::json!({
+                "setup_s": r.setup_s,
+                "field_s": r.field_s,
+                "preconditioner_s": r.preconditioner_s,
+                "map_s": r.map_s,
+                "iterations": r.iterations,
+                "inner_iterations": r.inner_iterations,
+                "converged": r.converged,
+                "rotations_changed": r.rotations_changed,
+            })),
             "time_s": {
-                "transitions": self.seconds[0],
-                "cleanup": self.seconds[1],
-                "alignment": self.seconds[2],
-                "field_resolve": self.resolve_seconds,
+                "transitions": self.times.transitions,
+                "cleanup": self.times.cleanup,
+                "field_resolve": self.times.resolve,
+                "alignment": self.times.alignment,
+                "total": self.times.total(),
             },
         })
     }
@@ -139,58 +194,59 @@ pub fn hard_align(
         )));
     }
 
+    let mut times = StageTimes::default();
     let start = Instant::now();
     let mut rounded = round_transitions(mesh, cut, quaternions)?;
     let mut graph = BoundaryGraph::build(mesh, Some(cut), &rounded.rotations)?;
-    let mut t_transitions = start.elapsed().as_secs_f64();
-    let t_transitions_before = t_transitions;
+    times.transitions = start.elapsed().as_secs_f64();
     cancelled()?;
 
     let start = Instant::now();
     let mut cleanup = CleanupReport::default();
-    let (mut quaternions, mut map) = (quaternions, map);
-    let resolved;
-    let mut resolve_seconds = 0.0;
     if options.cleanup {
         let (cleaned, report) = clean_up(mesh, cut, &graph, &rounded.rotations, &labels, map);
         labels = cleaned;
         cleanup = report;
     }
-    if options.resolve_field && cleanup.relabeled_facets > 0 {
-        let t = Instant::now();
-        let ws = Workspace::new(&state.mesh, Some(cut))?;
-        // Warm-started from stage I's field, which the few relabelled facets
-        // barely move, the preconditioned eigensolver needs few iterations.
-        // R only enters the Poisson energy, so a relative residual of 1e-6 is ample.
-        let resolve_params = RoundingParams {
-            solver: FieldSolver::Multigrid,
-            tolerance: 1e-6,
-            max_solver_iterations: 200,
-            ..Default::default()
-        };
-        let optional: Vec<Option<Axis>> = labels.iter().map(|&l| Some(l)).collect();
-        let mut stats = SolveStats::default();
-        let (solution, new_map) = solve_for_labels(
-            &ws,
-            &optional,
-            Some(quaternions),
-            &resolve_params,
-            &mut stats,
+    times.cleanup = start.elapsed().as_secs_f64();
+    cancelled()?;
+
+    let (mut quaternions, mut map) = (quaternions, map);
+    let mut resolve_stats = None;
+    let resolved = if options.resolve_field && cleanup.relabeled_facets > 0 {
+        let start = Instant::now();
+        let r = resolve_field(
+            &state.mesh,
+            cut,
+            &labels,
+            quaternions,
+            options.resolve_tolerance,
             cancelled,
         )?;
-        resolved = Some((solution.quaternions, new_map));
-        let (q, m) = resolved.as_ref().expect("just set");
-        (quaternions, map) = (q.as_slice(), m.as_slice());
-        resolve_seconds = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        rounded = round_transitions(mesh, cut, quaternions)?;
-        graph = BoundaryGraph::build(mesh, Some(cut), &rounded.rotations)?;
-        t_transitions += t.elapsed().as_secs_f64();
+        times.resolve = start.elapsed().as_secs_f64();
+        resolve_stats = Some(r.stats);
+        cancelled()?;
+        Some((r.quaternions, r.map))
     } else {
-        resolved = None;
+        None
+    };
+    if let Some((q, m)) = &resolved {
+        (quaternions, map) = (q.as_slice(), m.as_slice());
+        let start = Instant::now();
+        let before = std::mem::replace(&mut rounded, round_transitions(mesh, cut, quaternions)?);
+        if let Some(stats) = resolve_stats.as_mut() {
+            stats.rotations_changed = (before.rotations.iter())
+                .zip(&rounded.rotations)
+                .filter(|(a, b)| a != b)
+                .count();
+        }
+        graph = BoundaryGraph::build(mesh, Some(cut), &rounded.rotations)?;
+        times.transitions += start.elapsed().as_secs_f64();
     }
+
+    let start = Instant::now();
     let patches = find_patches(mesh, cut, &graph, &rounded.rotations, &labels);
-    let t_cleanup = start.elapsed().as_secs_f64();
+    times.cleanup += start.elapsed().as_secs_f64();
     cancelled()?;
 
     let start = Instant::now();
@@ -226,7 +282,7 @@ pub fn hard_align(
         &new_map,
     );
     let inverted = inverted_tets(mesh, cut, &new_map);
-    let t_alignment = start.elapsed().as_secs_f64();
+    times.alignment = start.elapsed().as_secs_f64();
     Ok(HardAlignResult {
         labels,
         transitions,
@@ -238,12 +294,8 @@ pub fn hard_align(
         cleanup,
         violations,
         inverted_tets: inverted,
-        seconds: [
-            t_transitions,
-            t_cleanup - (t_transitions - t_transitions_before),
-            t_alignment,
-        ],
-        resolve_seconds,
+        times,
+        resolve_stats,
     })
 }
 
@@ -279,6 +331,7 @@ impl Stage for GregsonPoisson {
         let options = HardAlignOptions {
             cleanup: params.bool("cleanup", true)?,
             resolve_field: params.bool("resolve_field", true)?,
+            ..Default::default()
         };
         ctx.progress(
             Some(0.0),

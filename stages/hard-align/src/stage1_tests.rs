@@ -61,7 +61,7 @@ fn run(name: &str) -> Option<HardAlignResult> {
             .collect::<Vec<_>>(),
         r.cleanup,
         r.quaternions.is_some(),
-        r.seconds,
+        r.times,
     );
     assert!(
         r.violations.max_relative() <= 1e-9,
@@ -125,8 +125,13 @@ fn tori_unroll_through_a_transition() {
     }
 }
 
+/// Stage I on the 18.6K-tet knot took about 4 minutes with the scalar
+/// solver; with multigrid the test takes 9 s alone (unoptimised test build)
+/// and doubles the crate's test time, so it stays opt-in. Measured: 1
+/// patch, 0 corners (the four sides of the tube join through a rotating
+/// transition).
 #[test]
-#[ignore = "stage I on the knot takes about 4 minutes"]
+#[ignore = "stage I on the knot: 9 s; run with --ignored"]
 fn knot_completes() {
     let Some(r) = run("knot.mesh") else { return };
     eprintln!("knot: {} corners (0 hoped for)", r.patches.corners.len());

@@ -57,6 +57,7 @@ fn run(name: &str, cleanup: bool) -> Option<HardAlignResult> {
         &HardAlignOptions {
             cleanup,
             resolve_field: false,
+            ..Default::default()
         },
         &|| Ok(()),
     )
@@ -69,7 +70,7 @@ fn run(name: &str, cleanup: bool) -> Option<HardAlignResult> {
         result.violations.max_relative(),
         result.inverted_tets,
         result.cleanup,
-        result.seconds
+        result.times
     );
     assert!(
         result.violations.max_relative() <= 1e-9,
@@ -165,11 +166,22 @@ fn transitions_compose_to_the_identity_around_every_cut_edge() {
     }
 }
 
-/// A pseudo-random unit quaternion per index.
+/// A pseudo-random quaternion per index (not normalised; the rounding only
+/// uses its rotation). Each component is hashed on its own (splitmix64): a
+/// linear congruence in `t`, `seed` and the component put all four
+/// components of a tet on one line, a one-parameter family of rotations
+/// that depending on the mesh numbering rounded consistently for every seed.
 fn scrambled(t: usize, seed: usize) -> [f64; 4] {
     let h = |k: usize| {
-        let x = ((t * 2654435761 + seed * 97 + k * 40503) % 1_000_003) as f64 / 1_000_003.0;
-        2.0 * x - 1.0
+        let mut z = (t as u64)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add((seed as u64) << 40)
+            .wrapping_add((k as u64) << 56)
+            .wrapping_add(0x632B_E59B_D9B4_E019);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        2.0 * ((z >> 11) as f64 / (1u64 << 53) as f64) - 1.0
     };
     [h(0), h(1), h(2), h(3)]
 }
