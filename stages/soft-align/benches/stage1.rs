@@ -5,10 +5,15 @@
 //! `../shared/models/bench`, sorted; a name without a slash is looked up
 //! there, with or without `-50k` and `.mesh`), with the default parameters
 //! or the given `key=value` stage parameters, and prints per model: tets,
-//! rounding steps, total stage I time (including the workspace set-up and
-//! the Poisson factorization), the time in quaternion field solves, in
-//! Poisson solves, the rest, and the patch and corner counts, then the
-//! total over all models.
+//! rounding steps, field solves and the unit-field iterations they took
+//! (work that does not depend on the machine's load), total stage I time
+//! (including the workspace set-up and the Poisson factorization), the
+//! time in quaternion field solves, the part of it spent building
+//! preconditioners (setup), the time in Poisson solves, the rest
+//! (workspaces, cut-open boundary, the initial field stage, label
+//! bookkeeping), the patch and corner counts, and the
+//! transition of each cut patch (cube rotation index, 0 = identity), then
+//! the total over all models.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -65,8 +70,19 @@ fn main() {
         println!("parameters: {:?}", params.0);
     }
     println!(
-        "{:<20} {:>7} {:>6} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8}",
-        "model", "tets", "steps", "total_s", "quat_s", "poisson_s", "other_s", "patches", "corners"
+        "{:<20} {:>7} {:>6} {:>6} {:>6} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8}  transitions",
+        "model",
+        "tets",
+        "steps",
+        "solves",
+        "outer",
+        "total_s",
+        "quat_s",
+        "setup_s",
+        "poisson_s",
+        "other_s",
+        "patches",
+        "corners"
     );
     let mut sum = 0.0;
     for path in models {
@@ -81,20 +97,39 @@ fn main() {
         let r = &done.report["labeling"];
         let q = r["time_quaternion_s"].as_f64().unwrap_or(0.0);
         let p = r["time_poisson_s"].as_f64().unwrap_or(0.0);
+        let setup = r["time_setup_s"].as_f64().unwrap_or(0.0);
+        let rotations: Vec<usize> = done
+            .cut
+            .as_deref()
+            .zip(done.quaternions.as_deref())
+            .map(|(cut, q)| {
+                polycube_pipeline::labeling::patch_rotations_from_field(cut, q)
+                    .iter()
+                    .map(|r| r.index())
+                    .collect()
+            })
+            .unwrap_or_default();
         println!(
-            "{:<20} {:>7} {:>6} {:>8.2} {:>8.2} {:>9.2} {:>8.2} {:>8} {:>8}",
+            "{:<20} {:>7} {:>6} {:>6} {:>6} {:>8.2} {:>8.2} {:>8.2} {:>9.2} {:>8.2} {:>8} {:>8}  {:?}",
             path.file_stem()
                 .map(|s| s.to_string_lossy().to_string())
                 .unwrap_or_default(),
             mesh.mesh().tet_count(),
             r["iterations"].as_u64().unwrap_or(0),
+            r["field_solves"].as_u64().unwrap_or(0),
+            r["field_iterations"].as_u64().unwrap_or(0),
             total,
             q,
+            setup,
             p,
             total - q - p,
             r["patches"].as_u64().unwrap_or(0),
-            r["corners"].as_u64().unwrap_or(0)
+            r["corners"].as_u64().unwrap_or(0),
+            rotations
         );
     }
-    println!("{:<20} {:>7} {:>6} {:>8.2}", "all", "", "", sum);
+    println!(
+        "{:<20} {:>7} {:>6} {:>6} {:>6} {:>8.2}",
+        "all", "", "", "", "", sum
+    );
 }

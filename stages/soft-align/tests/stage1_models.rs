@@ -109,16 +109,35 @@ fn hollow_box_labels_its_void_as_an_inner_cube() {
     assert_eq!((p, c), (12, 16));
 }
 
-/// The trefoil tube unrolls like the torus: no corners (measured: 1 patch,
-/// the four sides closing up through a quarter-turn transition; MODELS.md's
-/// 4 patches close with the identity).
+/// The trefoil tube unrolls like the torus: no corners, but through a
+/// quarter or half turn rather than MODELS.md's identity (measured: 1 patch
+/// and a quarter turn here, 2 patches and a half turn on `knot-50k` and
+/// here at other front reaches; never the identity). Those are the
+/// transitions that need the least twist: the model is the tube of radius
+/// 0.35 about the trefoil (sin t + 2 sin 2t, cos t - 2 cos 2t, -sin 3t),
+/// whose parallel transport turns by -127.5 degrees about the tangent
+/// (writhe -3.354), so the field must twist by 37.5 degrees for a quarter
+/// turn, 52.5 for a half turn and 127.5 for the identity
+/// (`examples/seam_rotation.rs` prints these figures).
 #[test]
-fn knot_unrolls_without_corners() {
-    let Some((_, c, e)) = counts("knot") else {
+fn knot_unrolls_without_corners_through_a_little_twisting_transition() {
+    let Some(mesh) = load("knot.mesh") else {
         return;
     };
-    assert_eq!(c, 0, "intrinsic {c} corners vs extrinsic {e}");
-    assert!(c < e);
+    let state = run_stage1(&cut_state(mesh), &Params::default());
+    let s = structure(&state);
+    assert_eq!(s.corners.len(), 0);
+    let rotations = polycube_pipeline::labeling::state_patch_rotations(&state);
+    assert_eq!(rotations.len(), 1, "one cut patch");
+    // A quarter turn has trace 1, a half turn -1 (the identity 3, and a
+    // turn about a diagonal 0).
+    let trace = rotations[0].matrix().trace();
+    assert!(
+        trace == 1.0 || trace == -1.0,
+        "transition {}",
+        rotations[0].matrix()
+    );
+    assert!(s.patch_count <= 2, "{} patches", s.patch_count);
 }
 
 /// The labels of two runs agree facet by facet up to one cube rotation.
@@ -126,9 +145,10 @@ fn same_up_to_cube_symmetry(a: &[Option<Axis>], b: &[Option<Axis>]) -> bool {
     CubeRotation::all().any(|r| a.iter().zip(b).all(|(x, y)| x.map(|x| r.apply(x)) == *y))
 }
 
-#[test]
-fn random_rotations_give_the_same_labels() {
-    let path = models_dir().join("c_shape.mesh");
+/// Stage I on `name` and on it under three fixed pseudo-random rotations:
+/// the same labels facet by facet up to a cube symmetry, and the same counts.
+fn rotations_give_the_same_labels(name: &str) {
+    let path = models_dir().join(format!("{name}.mesh"));
     if !path.exists() {
         eprintln!("skipping: {} is missing", path.display());
         return;
@@ -141,15 +161,27 @@ fn random_rotations_give_the_same_labels() {
         (state.labels.unwrap(), s.patch_count, s.corners.len())
     };
     let (reference, p0, c0) = run(&raw);
-    for (k, angles) in [(0.4, -1.2, 2.1), (2.9, 0.7, -0.3)].into_iter().enumerate() {
-        let g = nalgebra::Rotation3::from_euler_angles(angles.0, angles.1, angles.2).into_inner();
+    let angles = [(0.4, -1.2, 2.1), (2.9, 0.7, -0.3), (-1.7, 0.2, 0.9)];
+    for (k, (a, b, c)) in angles.into_iter().enumerate() {
+        let g = nalgebra::Rotation3::from_euler_angles(a, b, c).into_inner();
         let (labels, p, c) = run(&rotate_raw(&raw, &g));
-        assert_eq!((p, c), (p0, c0), "rotation {k}");
+        assert_eq!((p, c), (p0, c0), "{name}, rotation {k}");
         assert!(
             same_up_to_cube_symmetry(&reference, &labels),
-            "rotation {k} changed the labels"
+            "{name}: rotation {k} changed the labels"
         );
     }
+}
+
+#[test]
+fn random_rotations_give_the_same_labels() {
+    rotations_give_the_same_labels("c_shape");
+}
+
+/// The same with a cut and a transition.
+#[test]
+fn random_rotations_give_the_same_labels_on_the_torus() {
+    rotations_give_the_same_labels("torus");
 }
 
 /// The default front (one ring plus a geodesic reach per step) against
