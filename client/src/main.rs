@@ -123,6 +123,8 @@ enum Command {
     Repair(StageArgs),
     /// Stage extract_hex.
     ExtractHex(StageArgs),
+    /// Stage improve_hex (Sec. 10): padding and smoothing; --param enabled=false passes the mesh through.
+    ImproveHex(StageArgs),
     /// Run every stage on a resident mesh, with progress; prints the report.
     Pipeline {
         /// The resident mesh.
@@ -136,7 +138,7 @@ enum Command {
         /// First stage to run (default cut).
         #[arg(long)]
         first: Option<String>,
-        /// Last stage to run (default extract_hex).
+        /// Last stage to run (default improve_hex).
         #[arg(long)]
         last: Option<String>,
     },
@@ -145,7 +147,7 @@ enum Command {
         #[command(subcommand)]
         command: PluginCommand,
     },
-    /// The whole pipeline on a model file, writing labels, domain and hex (Medit and VTK) and report.json to DIR.
+    /// The whole pipeline on a model file, writing labels, domain and hex (Medit and VTK), report.json and quality.svg to DIR; --param improve_hex.enabled=false keeps the extracted hex mesh.
     Run {
         /// The model file.
         model: PathBuf,
@@ -283,6 +285,7 @@ async fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Quantize(a) => stage(StageKind::Quantize, false, a),
         Command::Repair(a) => stage(StageKind::Repair, false, a),
         Command::ExtractHex(a) => stage(StageKind::ExtractHex, false, a),
+        Command::ImproveHex(a) => stage(StageKind::ImproveHex, false, a),
         other => return mesh_command(&cli.conn, other).await,
     };
     let mut c = cli.conn.client().await?;

@@ -2,8 +2,10 @@
 //! `--server` it starts a private daemon on a loopback port and stops it
 //! afterwards. It uploads the model, loads the plugins, runs every stage that
 //! has an implementation, and writes to DIR `labels`, `domain` and `hex` in
-//! Medit (`.mesh`) and VTK (`.vtk`) as far as their stages ran, and
-//! `report.json`. Paths written go to stdout; progress to stderr.
+//! Medit (`.mesh`) and VTK (`.vtk`) as far as their stages ran,
+//! `report.json`, and `quality.svg`, the histograms of scaled Jacobian, shape
+//! and stretch of the final hex mesh (the paper's Fig. 13). Paths written go
+//! to stdout; progress to stderr.
 
 use std::path::{Path, PathBuf};
 
@@ -123,6 +125,32 @@ pub async fn run(target: Option<Target>, args: RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The quality histograms of a hex mesh in Medit form, measured here from
+/// the file the daemon exported, so the picture shows exactly that mesh.
+fn quality_svg(medit: &[u8]) -> anyhow::Result<String> {
+    let raw = polycube_mesh::io::read_bytes("hex.mesh", medit)
+        .context("reading back the exported hex mesh")?;
+    let hex = polycube_mesh::HexMesh {
+        positions: raw
+            .positions
+            .iter()
+            .map(|p| polycube_mesh::Vec3::new(p[0], p[1], p[2]))
+            .collect(),
+        hexes: raw.hexes,
+    };
+    if hex
+        .hexes
+        .iter()
+        .flatten()
+        .any(|&v| v >= hex.positions.len())
+    {
+        anyhow::bail!("the exported hex mesh refers to a vertex it does not have");
+    }
+    Ok(polycube_hexex::histogram_svg(&polycube_hexex::hex_quality(
+        &hex,
+    )))
+}
+
 async fn write_outputs(
     client: &mut connect::Client,
     mesh_id: &str,
@@ -144,9 +172,15 @@ async fn write_outputs(
             match meshes::fetch(client, mesh_id, artifact, format).await {
                 Ok((_, bytes)) => {
                     let path = out.join(format!("{stem}.{ext}"));
-                    std::fs::write(&path, bytes)
+                    std::fs::write(&path, &bytes)
                         .with_context(|| format!("writing {}", path.display()))?;
                     println!("{}", path.display());
+                    if artifact == Artifact::Hex && format == MeshFormat::Medit {
+                        let svg = out.join("quality.svg");
+                        std::fs::write(&svg, quality_svg(&bytes)?)
+                            .with_context(|| format!("writing {}", svg.display()))?;
+                        println!("{}", svg.display());
+                    }
                 }
                 // Its stage has no implementation yet: nothing to write, said once.
                 Err(s) if s.code() == Code::FailedPrecondition => {

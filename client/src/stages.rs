@@ -60,6 +60,7 @@ pub async fn run_one(
         StageKind::Quantize => client.quantize(req).await?.into_inner(),
         StageKind::Repair => client.repair_injectivity(req).await?.into_inner(),
         StageKind::ExtractHex => client.extract_hex(req).await?.into_inner(),
+        StageKind::ImproveHex => client.improve_hex(req).await?.into_inner(),
     };
     println!("{:#}", result_json(&result));
     Ok(())
@@ -172,7 +173,7 @@ pub async fn run_pipeline(
 /// How many stages RunPipeline runs between `first` and `last`.
 pub fn count_between(first: i32, last: i32) -> u64 {
     let first = polycube_proto::kind_from_proto(first).unwrap_or(StageKind::Cut);
-    let last = polycube_proto::kind_from_proto(last).unwrap_or(StageKind::ExtractHex);
+    let last = polycube_proto::kind_from_proto(last).unwrap_or(StageKind::ImproveHex);
     StageKind::ALL
         .iter()
         .filter(|k| **k >= first && **k <= last)

@@ -152,7 +152,7 @@ pub fn state_bytes(state: &PipelineState) -> u64 {
     if let Some(map) = &state.map {
         bytes += 24 * map.len() as u64;
     }
-    if let Some(hex) = &state.hex {
+    for hex in [&state.hex, &state.raw_hex].into_iter().flatten() {
         bytes += 24 * hex.positions.len() as u64 + 64 * hex.hexes.len() as u64;
     }
     bytes

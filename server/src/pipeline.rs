@@ -16,7 +16,7 @@ use crate::exec::{Daemon, ProgressSink, run_locked};
 /// The stages RunPipeline runs, in order, from `first` to `last`.
 pub fn stages_between(first: Option<StageKind>, last: Option<StageKind>) -> Vec<StageKind> {
     let first = first.unwrap_or(StageKind::Cut);
-    let last = last.unwrap_or(StageKind::ExtractHex);
+    let last = last.unwrap_or(StageKind::ImproveHex);
     StageKind::ALL
         .into_iter()
         .filter(|k| *k >= first && *k <= last)

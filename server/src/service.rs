@@ -234,6 +234,14 @@ impl PolycubeService for Service {
             .await
     }
 
+    async fn improve_hex(
+        &self,
+        request: Request<pb::StageRequest>,
+    ) -> Result<Response<pb::StageResult>, Status> {
+        self.unary_stage(StageKind::ImproveHex, request.into_inner(), &[])
+            .await
+    }
+
     type RunPipelineStream = EventStream<pb::PipelineEvent>;
 
     async fn run_pipeline(

@@ -77,6 +77,57 @@ fn run_without_a_server_uses_a_private_daemon_and_writes_the_outputs() {
 }
 
 #[test]
+fn run_writes_the_quality_picture_of_the_improved_mesh_and_improve_hex_can_be_switched_off() {
+    let (Some(sphere), Some(cube)) = (model("sphere.mesh"), model("cube.mesh")) else {
+        return;
+    };
+    let out = TempDir::new("run-quality");
+    let o = cli(
+        &[
+            "run",
+            &sphere.display().to_string(),
+            "--out",
+            &out.0.display().to_string(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let improved = &report["improve_hex"]["final"];
+    assert!(
+        improved["min_scaled_jacobian"].as_f64().unwrap() > 0.0,
+        "{report}"
+    );
+    let svg = std::fs::read_to_string(out.join("quality.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    // The picture is of the final mesh: its hex count, none negative.
+    let title = format!("{} hexes; scaled Jacobian &lt; 0: 0 (", improved["hexes"]);
+    assert!(svg.contains(&title), "{title} not in the picture");
+    assert!(text(&o.stdout).contains(&out.join("quality.svg").display().to_string()));
+
+    let off = TempDir::new("run-improve-off");
+    let o = cli(
+        &[
+            "run",
+            &cube.display().to_string(),
+            "--out",
+            &off.0.display().to_string(),
+            "--param",
+            "improve_hex.enabled=false",
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(off.join("report.json")).unwrap()).unwrap();
+    let section = &report["improve_hex"];
+    assert_eq!(section["enabled"], false, "{report}");
+    assert_eq!(section["final"], section["raw"]);
+    assert_eq!(section["final"]["hexes"], report["hex"]["hexes"]);
+}
+
+#[test]
 fn info_on_a_file_runs_locally_and_on_an_id_asks_the_daemon() {
     let torus = model("torus.mesh").expect("torus is in the repository");
     let local = cli(&["info", &torus.display().to_string(), "--json"], &[]);

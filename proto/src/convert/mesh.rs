@@ -29,6 +29,8 @@ pub fn mesh_to_proto(mesh: &PreparedMesh) -> pb::PreparedMesh {
         tets: check::flatten_indices(m.tets()),
         tet_origin: check::widen(&mesh.split.tet_origin),
         split_tets: mesh.split.split_tets as u64,
+        split_edges: mesh.split.split_edges as u64,
+        split_facets: mesh.split.split_facets as u64,
         warnings: mesh.warnings.clone(),
         topology: Some(topology_summary(&mesh.topology)),
     }
@@ -100,6 +102,9 @@ pub fn mesh_from_proto(pb: pb::PreparedMesh) -> Result<PreparedMesh, ConversionE
             mesh,
             tet_origin,
             split_tets,
+            // Counts only (a client shows them); nothing depends on them.
+            split_edges: usize::try_from(pb.split_edges).unwrap_or(usize::MAX),
+            split_facets: usize::try_from(pb.split_facets).unwrap_or(usize::MAX),
         },
         topology,
         warnings: pb.warnings,

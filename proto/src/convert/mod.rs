@@ -32,6 +32,7 @@ pub fn kind_to_proto(kind: StageKind) -> pb::Stage {
         StageKind::Quantize => pb::Stage::Quantize,
         StageKind::Repair => pb::Stage::Repair,
         StageKind::ExtractHex => pb::Stage::ExtractHex,
+        StageKind::ImproveHex => pb::Stage::ImproveHex,
     }
 }
 
@@ -46,6 +47,7 @@ pub fn kind_from_proto(value: i32) -> Option<StageKind> {
         pb::Stage::Quantize => Some(StageKind::Quantize),
         pb::Stage::Repair => Some(StageKind::Repair),
         pb::Stage::ExtractHex => Some(StageKind::ExtractHex),
+        pb::Stage::ImproveHex => Some(StageKind::ImproveHex),
     }
 }
 
@@ -102,6 +104,7 @@ pub fn state_to_proto_parts(state: &PipelineState, include_mesh: bool) -> pb::Pi
                 .map_or(pb::Stage::Unspecified, kind_to_proto) as i32,
         }),
         hex: state.hex.as_deref().map(hex_to_proto),
+        raw_hex: state.raw_hex.as_deref().map(hex_to_proto),
         history: state
             .history
             .iter()
@@ -237,6 +240,12 @@ pub fn state_from_proto_with_mesh(
         .map(mesh::hex_from_proto)
         .transpose()?
         .map(Arc::new);
+    let raw_hex = pb
+        .raw_hex
+        .as_ref()
+        .map(mesh::hex_from_proto)
+        .transpose()?
+        .map(Arc::new);
     let history = pb
         .history
         .into_iter()
@@ -262,6 +271,7 @@ pub fn state_from_proto_with_mesh(
         map,
         map_stage,
         hex,
+        raw_hex,
         history,
         report,
     })

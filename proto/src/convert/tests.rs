@@ -81,6 +81,10 @@ fn full_state(mesh: Arc<PreparedMesh>) -> PipelineState {
         positions: (0..9).map(|i| Vec3::new(i as f64, 0.0, 1.0)).collect(),
         hexes: vec![[0, 1, 2, 3, 4, 5, 6, 7], [1, 2, 3, 4, 5, 6, 7, 8]],
     }));
+    s.raw_hex = Some(Arc::new(HexMesh {
+        positions: (0..8).map(|i| Vec3::new(i as f64, 1.0, 1.0)).collect(),
+        hexes: vec![[0, 1, 2, 3, 4, 5, 6, 7]],
+    }));
     s.history
         .push((StageKind::QuaternionField, "test-field".into()));
     s
@@ -101,6 +105,7 @@ fn assert_same(a: &PipelineState, b: &PipelineState) {
     assert_eq!(a.map, b.map);
     assert_eq!(a.map_stage, b.map_stage);
     assert_eq!(a.hex, b.hex);
+    assert_eq!(a.raw_hex, b.raw_hex);
     assert_eq!(a.history, b.history);
     assert_eq!(a.report, b.report);
 }

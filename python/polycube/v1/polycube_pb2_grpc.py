@@ -105,6 +105,11 @@ class PolycubeServiceStub:
                 request_serializer=polycube_dot_v1_dot_polycube__pb2.StageRequest.SerializeToString,
                 response_deserializer=polycube_dot_v1_dot_polycube__pb2.StageResult.FromString,
                 _registered_method=True)
+        self.ImproveHex = channel.unary_unary(
+                '/polycube.v1.PolycubeService/ImproveHex',
+                request_serializer=polycube_dot_v1_dot_polycube__pb2.StageRequest.SerializeToString,
+                response_deserializer=polycube_dot_v1_dot_polycube__pb2.StageResult.FromString,
+                _registered_method=True)
         self.RunPipeline = channel.unary_stream(
                 '/polycube.v1.PolycubeService/RunPipeline',
                 request_serializer=polycube_dot_v1_dot_polycube__pb2.RunPipelineRequest.SerializeToString,
@@ -230,6 +235,15 @@ class PolycubeServiceServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def ImproveHex(self, request, context):
+        """Stage "improve_hex" (Sec. 10): pad the hex mesh with one boundary layer
+        and smooth it so every hex has positive scaled Jacobian; parameter
+        enabled = false passes the extracted mesh through unchanged.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
     def RunPipeline(self, request, context):
         """Every stage in order, streaming progress per stage; the last event
         carries the report.
@@ -331,6 +345,11 @@ def add_PolycubeServiceServicer_to_server(servicer, server):
             ),
             'ExtractHex': grpc.unary_unary_rpc_method_handler(
                     servicer.ExtractHex,
+                    request_deserializer=polycube_dot_v1_dot_polycube__pb2.StageRequest.FromString,
+                    response_serializer=polycube_dot_v1_dot_polycube__pb2.StageResult.SerializeToString,
+            ),
+            'ImproveHex': grpc.unary_unary_rpc_method_handler(
+                    servicer.ImproveHex,
                     request_deserializer=polycube_dot_v1_dot_polycube__pb2.StageRequest.FromString,
                     response_serializer=polycube_dot_v1_dot_polycube__pb2.StageResult.SerializeToString,
             ),
@@ -732,6 +751,33 @@ class PolycubeService:
             request,
             target,
             '/polycube.v1.PolycubeService/ExtractHex',
+            polycube_dot_v1_dot_polycube__pb2.StageRequest.SerializeToString,
+            polycube_dot_v1_dot_polycube__pb2.StageResult.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def ImproveHex(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/polycube.v1.PolycubeService/ImproveHex',
             polycube_dot_v1_dot_polycube__pb2.StageRequest.SerializeToString,
             polycube_dot_v1_dot_polycube__pb2.StageResult.FromString,
             options,

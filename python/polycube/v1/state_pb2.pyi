@@ -17,6 +17,7 @@ class Stage(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     STAGE_QUANTIZE: _ClassVar[Stage]
     STAGE_REPAIR: _ClassVar[Stage]
     STAGE_EXTRACT_HEX: _ClassVar[Stage]
+    STAGE_IMPROVE_HEX: _ClassVar[Stage]
 STAGE_UNSPECIFIED: Stage
 STAGE_CUT: Stage
 STAGE_QUATERNION_FIELD: Stage
@@ -25,6 +26,7 @@ STAGE_HARD_ALIGN: Stage
 STAGE_QUANTIZE: Stage
 STAGE_REPAIR: Stage
 STAGE_EXTRACT_HEX: Stage
+STAGE_IMPROVE_HEX: Stage
 
 class StageParams(_message.Message):
     __slots__ = ("values",)
@@ -52,7 +54,7 @@ class TopologySummary(_message.Message):
     def __init__(self, components: _Optional[int] = ..., boundary_components: _Optional[int] = ..., genus: _Optional[int] = ..., voids: _Optional[int] = ...) -> None: ...
 
 class PreparedMesh(_message.Message):
-    __slots__ = ("name", "input_vertices", "input_tets", "positions", "tets", "tet_origin", "split_tets", "warnings", "topology")
+    __slots__ = ("name", "input_vertices", "input_tets", "positions", "tets", "tet_origin", "split_tets", "warnings", "topology", "split_edges", "split_facets")
     NAME_FIELD_NUMBER: _ClassVar[int]
     INPUT_VERTICES_FIELD_NUMBER: _ClassVar[int]
     INPUT_TETS_FIELD_NUMBER: _ClassVar[int]
@@ -62,6 +64,8 @@ class PreparedMesh(_message.Message):
     SPLIT_TETS_FIELD_NUMBER: _ClassVar[int]
     WARNINGS_FIELD_NUMBER: _ClassVar[int]
     TOPOLOGY_FIELD_NUMBER: _ClassVar[int]
+    SPLIT_EDGES_FIELD_NUMBER: _ClassVar[int]
+    SPLIT_FACETS_FIELD_NUMBER: _ClassVar[int]
     name: str
     input_vertices: int
     input_tets: int
@@ -71,7 +75,9 @@ class PreparedMesh(_message.Message):
     split_tets: int
     warnings: _containers.RepeatedScalarFieldContainer[str]
     topology: TopologySummary
-    def __init__(self, name: _Optional[str] = ..., input_vertices: _Optional[int] = ..., input_tets: _Optional[int] = ..., positions: _Optional[_Iterable[float]] = ..., tets: _Optional[_Iterable[int]] = ..., tet_origin: _Optional[_Iterable[int]] = ..., split_tets: _Optional[int] = ..., warnings: _Optional[_Iterable[str]] = ..., topology: _Optional[_Union[TopologySummary, _Mapping]] = ...) -> None: ...
+    split_edges: int
+    split_facets: int
+    def __init__(self, name: _Optional[str] = ..., input_vertices: _Optional[int] = ..., input_tets: _Optional[int] = ..., positions: _Optional[_Iterable[float]] = ..., tets: _Optional[_Iterable[int]] = ..., tet_origin: _Optional[_Iterable[int]] = ..., split_tets: _Optional[int] = ..., warnings: _Optional[_Iterable[str]] = ..., topology: _Optional[_Union[TopologySummary, _Mapping]] = ..., split_edges: _Optional[int] = ..., split_facets: _Optional[int] = ...) -> None: ...
 
 class Chart(_message.Message):
     __slots__ = ("tet_vertices", "vertex_origin")
@@ -160,7 +166,7 @@ class HistoryEntry(_message.Message):
     def __init__(self, stage: _Optional[_Union[Stage, str]] = ..., implementation: _Optional[str] = ...) -> None: ...
 
 class PipelineState(_message.Message):
-    __slots__ = ("mesh", "cut", "quaternions", "labels", "rounding", "transitions", "map", "hex", "history", "report_json")
+    __slots__ = ("mesh", "cut", "quaternions", "labels", "rounding", "transitions", "map", "hex", "history", "report_json", "raw_hex")
     MESH_FIELD_NUMBER: _ClassVar[int]
     CUT_FIELD_NUMBER: _ClassVar[int]
     QUATERNIONS_FIELD_NUMBER: _ClassVar[int]
@@ -171,6 +177,7 @@ class PipelineState(_message.Message):
     HEX_FIELD_NUMBER: _ClassVar[int]
     HISTORY_FIELD_NUMBER: _ClassVar[int]
     REPORT_JSON_FIELD_NUMBER: _ClassVar[int]
+    RAW_HEX_FIELD_NUMBER: _ClassVar[int]
     mesh: PreparedMesh
     cut: Cut
     quaternions: Quaternions
@@ -181,4 +188,5 @@ class PipelineState(_message.Message):
     hex: HexMesh
     history: _containers.RepeatedCompositeFieldContainer[HistoryEntry]
     report_json: str
-    def __init__(self, mesh: _Optional[_Union[PreparedMesh, _Mapping]] = ..., cut: _Optional[_Union[Cut, _Mapping]] = ..., quaternions: _Optional[_Union[Quaternions, _Mapping]] = ..., labels: _Optional[_Union[Labels, _Mapping]] = ..., rounding: _Optional[_Union[RoundingProgress, _Mapping]] = ..., transitions: _Optional[_Union[Transitions, _Mapping]] = ..., map: _Optional[_Union[Map, _Mapping]] = ..., hex: _Optional[_Union[HexMesh, _Mapping]] = ..., history: _Optional[_Iterable[_Union[HistoryEntry, _Mapping]]] = ..., report_json: _Optional[str] = ...) -> None: ...
+    raw_hex: HexMesh
+    def __init__(self, mesh: _Optional[_Union[PreparedMesh, _Mapping]] = ..., cut: _Optional[_Union[Cut, _Mapping]] = ..., quaternions: _Optional[_Union[Quaternions, _Mapping]] = ..., labels: _Optional[_Union[Labels, _Mapping]] = ..., rounding: _Optional[_Union[RoundingProgress, _Mapping]] = ..., transitions: _Optional[_Union[Transitions, _Mapping]] = ..., map: _Optional[_Union[Map, _Mapping]] = ..., hex: _Optional[_Union[HexMesh, _Mapping]] = ..., history: _Optional[_Iterable[_Union[HistoryEntry, _Mapping]]] = ..., report_json: _Optional[str] = ..., raw_hex: _Optional[_Union[HexMesh, _Mapping]] = ...) -> None: ...

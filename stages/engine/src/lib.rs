@@ -17,6 +17,7 @@ pub fn builtin_registry() -> Registry {
         Arc::new(polycube_quantize::GreedyMip),
         Arc::new(polycube_repair::FoldoverFree),
         Arc::new(polycube_hexex::ExtractHex),
+        Arc::new(polycube_improve_hex::PadAndSmooth),
     ];
     let mut registry = Registry::new();
     for stage in builtins {
@@ -61,9 +62,10 @@ mod tests {
                     StageKind::ExtractHex,
                     r.default_name(StageKind::ExtractHex).unwrap()
                 ),
+                (StageKind::ImproveHex, "pad-and-smooth"),
             ]
         );
-        assert_eq!(r.list().len(), 7, "no built-in was refused as a duplicate");
+        assert_eq!(r.list().len(), 8, "no built-in was refused as a duplicate");
         assert!(r.list().iter().all(|i| i.origin == Origin::Builtin));
         assert!(matches!(
             Registry::new().get(StageKind::Cut, ""),

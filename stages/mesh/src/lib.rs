@@ -5,9 +5,11 @@
 //! - [`Connectivity`]: facets, tet adjacency, edges, boundary facets with normals.
 //! - [`topology`]: components, boundary components, Euler characteristic, genus.
 //! - [`split`]: the preprocessing of Sec. 3, at most one boundary facet per tet.
+//! - [`chords`]: beyond Sec. 3, no interior edge or facet with only boundary vertices.
 //! - [`dihedral`]: dihedral angles at boundary edges.
 //! - [`quality`]: Verdict element quality (scaled Jacobian, shape, stretch).
 
+pub mod chords;
 pub mod connectivity;
 pub mod dihedral;
 pub mod error;
@@ -22,6 +24,7 @@ pub mod tet_mesh;
 pub mod topology;
 pub mod union_find;
 
+pub use chords::split_chords;
 pub use connectivity::{BoundaryFacet, Connectivity, Csr, NONE};
 pub use error::{MeshError, MeshErrorKind};
 pub use geometry::Vec3;

@@ -1,6 +1,7 @@
 //! From a file's raw mesh to the mesh the pipeline runs on: validation, the
-//! split of Sec. 3, and topology.
+//! split of Sec. 3, the split of chords ([`crate::chords`]), and topology.
 
+use crate::chords::split_chords;
 use crate::error::{MeshError, MeshErrorKind};
 use crate::raw::RawMesh;
 use crate::split::{SplitMesh, split_boundary_tets};
@@ -16,7 +17,7 @@ pub struct PreparedMesh {
     pub input_vertices: usize,
     /// Tets in the input file.
     pub input_tets: usize,
-    /// The mesh after splitting, with the map back to input tets.
+    /// The mesh after both splits, with the map back to input tets.
     pub split: SplitMesh,
     /// Components, boundary surfaces and genus of the split mesh.
     pub topology: Topology,
@@ -25,10 +26,11 @@ pub struct PreparedMesh {
 }
 
 impl PreparedMesh {
-    /// Validates, splits and analyses `raw`.
+    /// Validates, splits (Sec. 3, then chords) and analyses `raw`.
     pub fn prepare(raw: &RawMesh) -> Result<Self, MeshError> {
         let validated = TetMesh::from_raw(raw)?;
-        let split = split_boundary_tets(&validated.mesh);
+        let split = split_chords(split_boundary_tets(&validated.mesh))
+            .map_err(|kind| MeshError::in_file(&raw.source, kind))?;
         let topology = Topology::of(&split.mesh);
         Ok(PreparedMesh {
             name: raw.source.clone(),

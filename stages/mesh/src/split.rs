@@ -17,6 +17,12 @@ pub struct SplitMesh {
     pub tet_origin: Vec<usize>,
     /// How many input tets were split.
     pub split_tets: usize,
+    /// How many interior edges joining two boundary vertices were split
+    /// ([`crate::chords`]); 0 straight after [`split_boundary_tets`].
+    pub split_edges: usize,
+    /// How many interior facets with three boundary corners were split
+    /// ([`crate::chords`]); 0 straight after [`split_boundary_tets`].
+    pub split_facets: usize,
 }
 
 /// Splits every tet with more than one boundary facet.
@@ -51,6 +57,8 @@ pub fn split_boundary_tets(input: &TetMesh) -> SplitMesh {
         mesh,
         tet_origin,
         split_tets,
+        split_edges: 0,
+        split_facets: 0,
     }
 }
 

@@ -3,7 +3,8 @@
 
 use std::path::Path;
 
-use polycube_mesh::{PreparedMesh, io::read_path};
+use polycube_mesh::chords::{chord_edge_count, chord_facet_count};
+use polycube_mesh::{PreparedMesh, TetMesh, io::read_path};
 
 /// (model, genus, boundary surfaces) from ../shared/models/MODELS.md.
 const MODELS: [(&str, i64, usize); 14] = [
@@ -24,7 +25,8 @@ const MODELS: [(&str, i64, usize); 14] = [
 ];
 
 fn check(file: &Path, genus: i64, surfaces: usize) {
-    let prepared = PreparedMesh::prepare(&read_path(file).unwrap()).unwrap();
+    let raw = read_path(file).unwrap();
+    let prepared = PreparedMesh::prepare(&raw).unwrap();
     let name = file.display();
     assert_eq!(prepared.topology.genus(), genus, "{name}");
     assert_eq!(prepared.topology.components(), 1, "{name}");
@@ -46,10 +48,34 @@ fn check(file: &Path, genus: i64, surfaces: usize) {
         );
     }
     assert_eq!(prepared.split.tet_origin.len(), prepared.mesh().tet_count());
-    assert_eq!(
-        prepared.mesh().tet_count(),
-        prepared.input_tets + 3 * prepared.split.split_tets
+    // Sec. 3 adds 3 tets per split tet; a chord edge at least 3 (its ring),
+    // a chord facet 4.
+    let split = &prepared.split;
+    assert!(
+        prepared.mesh().tet_count()
+            >= prepared.input_tets
+                + 3 * split.split_tets
+                + 3 * split.split_edges
+                + 4 * split.split_facets,
+        "{name}"
     );
+    assert_eq!(chord_edge_count(prepared.mesh()), 0, "{name}");
+    assert_eq!(chord_facet_count(prepared.mesh()), 0, "{name}");
+    // The tets of each input tet tile it, positively oriented.
+    let input = TetMesh::from_raw(&raw).unwrap().mesh;
+    let mut volume = vec![0.0; input.tet_count()];
+    for (t, &o) in split.tet_origin.iter().enumerate() {
+        let v = prepared.mesh().tet_volume(t);
+        assert!(v > 0.0, "{name}: tet {t}");
+        volume[o] += v;
+    }
+    for (o, v) in volume.iter().enumerate() {
+        let expected = input.tet_volume(o);
+        assert!(
+            (v - expected).abs() <= 1e-9 * expected,
+            "{name}: input tet {o}"
+        );
+    }
 }
 
 #[test]

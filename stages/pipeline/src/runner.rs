@@ -18,6 +18,7 @@ impl StageKind {
             Quantize => Some(HardAlign),
             Repair => Some(Quantize),
             ExtractHex => Some(Quantize),
+            ImproveHex => Some(ExtractHex),
         }
     }
 
@@ -32,6 +33,7 @@ impl StageKind {
             Quantize => "Quantize",
             Repair => "RepairInjectivity",
             ExtractHex => "ExtractHex",
+            ImproveHex => "ImproveHex",
         }
     }
 }
@@ -86,6 +88,11 @@ pub fn run_stage(
     let start = Instant::now();
     let mut next = stage.run(&input, params, ctx)?;
     let seconds = start.elapsed().as_secs_f64();
+    // Kept here, not by each implementation, so a re-run (built in or plugin)
+    // always starts again from the extracted mesh.
+    if info.kind == StageKind::ImproveHex {
+        next.raw_hex = input.hex.clone();
+    }
     if !next.history.iter().any(|(k, _)| *k == info.kind) {
         next.history.push((info.kind, info.name.clone()));
     }
@@ -122,5 +129,6 @@ pub fn timing_key(kind: StageKind) -> &'static str {
         Quantize => "quantization",
         Repair => "repair",
         ExtractHex => "extraction",
+        ImproveHex => "improve_hex",
     }
 }

@@ -25,11 +25,13 @@ pub enum StageKind {
     Repair,
     /// Lyon et al. 2016: the hex mesh and its quality.
     ExtractHex,
+    /// Sec. 10: padding and smoothing until every hex is positive.
+    ImproveHex,
 }
 
 impl StageKind {
     /// All stages in pipeline order.
-    pub const ALL: [StageKind; 7] = [
+    pub const ALL: [StageKind; 8] = [
         StageKind::Cut,
         StageKind::QuaternionField,
         StageKind::Rounding,
@@ -37,6 +39,7 @@ impl StageKind {
         StageKind::Quantize,
         StageKind::Repair,
         StageKind::ExtractHex,
+        StageKind::ImproveHex,
     ];
 
     /// The name used on the command line, in the protobuf and by plugins.
@@ -49,6 +52,7 @@ impl StageKind {
             StageKind::Quantize => "quantize",
             StageKind::Repair => "repair",
             StageKind::ExtractHex => "extract_hex",
+            StageKind::ImproveHex => "improve_hex",
         }
     }
 
@@ -59,13 +63,14 @@ impl StageKind {
 
     /// The report sections this stage and the later ones write.
     pub fn report_sections_from(self) -> &'static [&'static str] {
-        const SECTIONS: [&str; 6] = [
+        const SECTIONS: [&str; 7] = [
             "cut",
             "labeling",
             "alignment",
             "quantization",
             "repair",
             "hex",
+            "improve_hex",
         ];
         let first = match self {
             StageKind::Cut => 0,
@@ -74,6 +79,7 @@ impl StageKind {
             StageKind::Quantize => 3,
             StageKind::Repair => 4,
             StageKind::ExtractHex => 5,
+            StageKind::ImproveHex => 6,
         };
         &SECTIONS[first..]
     }

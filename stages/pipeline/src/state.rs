@@ -101,8 +101,11 @@ pub struct PipelineState {
     pub map: Option<Vec<Vec3>>,
     /// The stage that last wrote `map`.
     pub map_stage: Option<StageKind>,
-    /// The hex mesh.
+    /// The hex mesh: the one `improve_hex` made once it has run, else the extracted one.
     pub hex: Option<Arc<HexMesh>>,
+    /// The mesh `extract_hex` produced, kept by `run_stage` when `improve_hex`
+    /// replaces `hex`, so running `improve_hex` again starts from it.
+    pub raw_hex: Option<Arc<HexMesh>>,
     /// The stages run so far, in order, with the implementation used.
     pub history: Vec<(StageKind, String)>,
     /// Report sections by name ("model", "cut", "labeling", ...), each a JSON object.
@@ -122,6 +125,7 @@ impl PipelineState {
             map: None,
             map_stage: None,
             hex: None,
+            raw_hex: None,
             history: Vec::new(),
             report: BTreeMap::new(),
         };
@@ -157,6 +161,11 @@ impl PipelineState {
         }
         if kind <= ExtractHex {
             self.hex = None;
+            self.raw_hex = None;
+        } else if kind <= ImproveHex
+            && let Some(raw) = self.raw_hex.take()
+        {
+            self.hex = Some(raw);
         }
         for section in kind.report_sections_from() {
             self.report.remove(*section);
@@ -195,6 +204,8 @@ pub fn model_report(mesh: &PreparedMesh) -> Value {
         "boundary_components": t.boundary_components.len(),
         "voids": t.voids(),
         "split_tets": mesh.split.split_tets,
+        "split_edges": mesh.split.split_edges,
+        "split_facets": mesh.split.split_facets,
         "volume": mesh.mesh().volume(),
         "warnings": mesh.warnings,
     })

@@ -27,10 +27,10 @@ pub fn check_answer(
     } else if next.cut.is_none() {
         return Err("a cut stage must return a cut".into());
     }
-    if kind != StageKind::ExtractHex {
+    if !matches!(kind, StageKind::ExtractHex | StageKind::ImproveHex) {
         if next.hex != input.hex {
             return Err(format!(
-                "it wrote a hex mesh, which only an extract_hex stage may do (this is a {} stage)",
+                "it wrote a hex mesh, which only an extract_hex or improve_hex stage may do (this is a {} stage)",
                 kind.name()
             ));
         }
@@ -46,6 +46,8 @@ pub fn check_answer(
             kind.name()
         ));
     }
+    // run_stage keeps the extracted mesh; no plugin writes it.
+    next.raw_hex = input.raw_hex.clone();
     next.history = input.history.clone();
     let own = kind.report_sections_from().first().copied();
     let mut report = input.report.clone();

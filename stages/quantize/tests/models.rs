@@ -113,8 +113,8 @@ fn torus_translation_is_integral_and_nothing_collapses() {
     let repaired =
         run(&polycube_repair::FoldoverFree, &q, &Params::default()).expect("repair runs");
     assert_eq!(repaired.report["repair"]["inverted_after"], 0);
-    let h = run(&polycube_hexex::ExtractHex, &repaired, &Params::default())
-        .expect("extraction runs");
+    let h =
+        run(&polycube_hexex::ExtractHex, &repaired, &Params::default()).expect("extraction runs");
     let hex = &h.report["hex"];
     eprintln!("torus hex: {hex}");
     assert_eq!(hex["closed_manifold"], true);

@@ -33,6 +33,7 @@ use nalgebra::Matrix3;
 use polycube_mesh::{TetMesh, Vec3};
 use polycube_pipeline::{Chart, StageError};
 
+use crate::boundary_orientation::FacetElements;
 use crate::lbfgs::{LbfgsOptions, minimize};
 use crate::reduced_map::ReducedMap;
 
@@ -114,6 +115,12 @@ pub struct FoldoverFreeEnergy {
     length_scale: f64,
     /// The tets in the energy, ascending: all but the excluded ones.
     active: Vec<usize>,
+    /// The uniform scale of the references (map volume over input volume,
+    /// cube root).
+    scale: f64,
+    /// Virtual tets keeping boundary facets unfolded in their planes, in
+    /// the energy and in [`Self::min_det`] like tets.
+    facets: FacetElements,
 }
 
 fn edge_matrix(p: &[Vec3; 4]) -> Matrix3<f64> {
@@ -184,6 +191,8 @@ impl FoldoverFreeEnergy {
             lambda,
             length_scale,
             active,
+            scale,
+            facets: FacetElements::default(),
         })
     }
 
@@ -205,6 +214,21 @@ impl FoldoverFreeEnergy {
             .extend(tets.iter().copied().filter(|&t| t < self.tets.len()));
         self.active.sort_unstable();
         self.active.dedup();
+    }
+
+    /// The uniform scale of the references against the input mesh.
+    pub fn reference_scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// Adds virtual tets over boundary facets ([`crate::boundary_orientation`]).
+    pub fn add_boundary_facets(&mut self, facets: FacetElements) {
+        self.facets = facets;
+    }
+
+    /// The virtual tets over boundary facets.
+    pub fn boundary_facets(&self) -> &FacetElements {
+        &self.facets
     }
 
     /// Number of tets in the energy.
@@ -236,7 +260,7 @@ impl FoldoverFreeEnergy {
     }
 
     /// The smallest det J and the number of tets with det J <= 0, over the
-    /// tets in the energy.
+    /// tets in the energy and the boundary facets' virtual tets.
     pub fn min_det(&self, x: &[Vec3]) -> (f64, usize) {
         let mut min = f64::INFINITY;
         let mut inverted = 0;
@@ -245,15 +269,24 @@ impl FoldoverFreeEnergy {
             min = min.min(d);
             inverted += usize::from(!(d > 0.0));
         }
+        for k in 0..self.facets.len() {
+            let d = self.facets.jacobian(k, x).determinant();
+            min = min.min(d);
+            inverted += usize::from(!(d > 0.0));
+        }
         (min, inverted)
     }
 
     /// The energy at chart positions `x`.
     pub fn value(&self, x: &[Vec3], eps: f64) -> f64 {
+        let facets = &self.facets;
         self.active
             .iter()
             .map(|&t| self.weight[t] * tet_energy(&self.jacobian(t, x), eps, self.lambda).0)
-            .sum()
+            .sum::<f64>()
+            + (0..facets.len())
+                .map(|k| facets.weight(k) * tet_energy(&facets.jacobian(k, x), eps, self.lambda).0)
+                .sum::<f64>()
     }
 
     /// The energy at chart positions `x`, its gradient written to `gradient`
@@ -277,6 +310,12 @@ impl FoldoverFreeEnergy {
             gradient[tet[2]] += g2;
             gradient[tet[3]] += g3;
             gradient[tet[0]] -= g1 + g2 + g3;
+        }
+        for k in 0..self.facets.len() {
+            let (e, g) = tet_energy(&self.facets.jacobian(k, x), eps, self.lambda);
+            let w = self.facets.weight(k);
+            total += w * e;
+            self.facets.add_gradient(k, &(g * w), gradient);
         }
         total
     }

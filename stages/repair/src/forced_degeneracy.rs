@@ -10,8 +10,11 @@
 //! one plane, the edge lies in the boundary, where the domain fills half the
 //! space around it (a quarter on a polycube edge line), yet its ring of tets
 //! must wind once around it: again some of them cannot be positive. No
-//! optimization of the map fixes these; only a finer mesh does (splitting
-//! the interior edges that join two boundary vertices). Repair leaves the
+//! optimization of the map fixes these; only a finer mesh does, and
+//! `PreparedMesh::prepare` makes it (`polycube_mesh::chords` splits every
+//! interior edge and facet spanned by boundary vertices), so on its meshes
+//! none is found; the check stays for meshes that arrive otherwise (a
+//! decoded state, a test's mesh split by Sec. 3 only). Repair leaves the
 //! tets out of the energy, so they neither dominate it (their regularized
 //! determinant tends to zero with eps) nor drag the boundary in their
 //! planes, and reports them.
@@ -37,21 +40,22 @@ pub struct ForcedDegeneracy {
 }
 
 /// Whether chart vertices `corners` all have coordinate `d` pinned to the
-/// same value, for some `d`.
-fn share_a_plane(reduced: &ReducedMap, corners: &[usize]) -> bool {
-    let pinned = |c: usize, d: usize| {
-        let g = reduced.gluing.group_of[c];
-        let s = reduced.gluing.coordinate_source(c, d);
-        reduced.fixed[g][s.source].then(|| s.sign * reduced.base[g][s.source] + s.offset)
-    };
-    (0..3).any(|d| {
-        let first = pinned(corners[0], d);
-        first.is_some_and(|v| {
-            corners[1..]
-                .iter()
-                .all(|&c| pinned(c, d).is_some_and(|w| (w - v).abs() <= 1e-9 * (1.0 + v.abs())))
+/// same value.
+pub(crate) fn shares_pinned_value(reduced: &ReducedMap, corners: &[usize], d: usize) -> bool {
+    let first = reduced.pinned_value(corners[0], d);
+    first.is_some_and(|v| {
+        corners[1..].iter().all(|&c| {
+            reduced
+                .pinned_value(c, d)
+                .is_some_and(|w| (w - v).abs() <= 1e-9 * (1.0 + v.abs()))
         })
     })
+}
+
+/// Whether chart vertices `corners` all have coordinate `d` pinned to the
+/// same value, for some `d`.
+fn share_a_plane(reduced: &ReducedMap, corners: &[usize]) -> bool {
+    (0..3).any(|d| shares_pinned_value(reduced, corners, d))
 }
 
 /// Finds the tets of `cut`'s chart that `reduced`'s constraints force flat.

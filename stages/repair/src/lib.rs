@@ -1,6 +1,8 @@
 //! Injectivity repair of the quantized map by the foldover-free method of
 //! Garanzha et al. 2021 (the paper's Sec. 8, last paragraph).
 //!
+//! - [`boundary_orientation`]: boundary facets folded over in their plane,
+//!   and the virtual tets whose barrier keeps them unfolded.
 //! - [`chart_gluing`]: canonical copies of chart vertices glued across the
 //!   cut through the transitions (Sec. 7.2, eq. 9-10).
 //! - [`reduced_map`]: the map as free coordinates, with plane, edge-line and
@@ -13,6 +15,7 @@
 //! - [`stage`]: the built-in `repair` stage, [`FoldoverFree`].
 //! - [`synthetic`]: perturbed maps for tests and benchmarks.
 
+pub mod boundary_orientation;
 pub mod chart_gluing;
 pub mod foldover_free;
 pub mod forced_degeneracy;

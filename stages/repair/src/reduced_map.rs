@@ -114,6 +114,20 @@ impl ReducedMap {
         })
     }
 
+    /// The value coordinate `d` of chart vertex `c` is pinned to, if a
+    /// plane pins it.
+    pub fn pinned_value(&self, c: usize, d: usize) -> Option<f64> {
+        let g = self.gluing.group_of[c];
+        let s = self.gluing.coordinate_source(c, d);
+        self.fixed[g][s.source].then(|| s.sign * self.base[g][s.source] + s.offset)
+    }
+
+    /// Whether a plane pins coordinate `d` of chart vertex `c`.
+    pub fn is_pinned(&self, c: usize, d: usize) -> bool {
+        let g = self.gluing.group_of[c];
+        self.fixed[g][self.gluing.coordinate_source(c, d).source]
+    }
+
     /// Number of free coordinates.
     pub fn variable_count(&self) -> usize {
         self.variables.len()

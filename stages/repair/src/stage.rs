@@ -1,6 +1,7 @@
 //! The built-in `repair` stage, [`FoldoverFree`]: the quantized map with its
-//! inverted tets removed (Sec. 8, last paragraph), planes, edge lines,
-//! corners and transitions untouched.
+//! inverted tets removed (Sec. 8, last paragraph) and its boundary facets
+//! unfolded in their planes ([`crate::boundary_orientation`]), planes, edge
+//! lines, corners and transitions untouched.
 
 use std::time::Instant;
 
@@ -9,6 +10,7 @@ use polycube_pipeline::{
     Origin, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
 };
 
+use crate::boundary_orientation::{FacetElements, folded_boundary_facets};
 use crate::foldover_free::{
     FoldoverFreeEnergy, Reference, UntangleOptions, UntangleResult, UntangleStatus, untangle,
 };
@@ -52,6 +54,15 @@ pub struct RepairOutcome {
     pub inverted_after: usize,
     /// Of those, tets the constraints force flat.
     pub inverted_after_forced: usize,
+    /// Boundary facets folded over in their plane (or flat) in the input
+    /// map ([`crate::boundary_orientation`]).
+    pub folded_facets_before: usize,
+    /// Boundary facets folded over in their plane (or flat) after repair.
+    pub folded_facets_after: usize,
+    /// Boundary facets the constraints fix flat or flipped, left out.
+    pub forced_folded_facets: usize,
+    /// Boundary facets whose corners are not pinned to one plane, left out.
+    pub nonplanar_facets: usize,
     /// The smallest det J (relative volume) of the input map, all tets.
     pub min_det_before: f64,
     /// The smallest det J of the repaired map, all tets; the result's
@@ -76,6 +87,10 @@ impl RepairOutcome {
             "forced_flat_facets": self.forced.flat_facets,
             "forced_flat_edges": self.forced.flat_edges,
             "forced_tets": self.forced.tets.len(),
+            "folded_facets_before": self.folded_facets_before,
+            "folded_facets_after": self.folded_facets_after,
+            "forced_folded_facets": self.forced_folded_facets,
+            "nonplanar_facets": self.nonplanar_facets,
             "min_det_before": self.min_det_before,
             "min_det_after": self.min_det_after,
             "min_det_after_unforced": r.after.min_det,
@@ -176,6 +191,17 @@ pub fn repair(
             .map_err(StageError::Failed)?;
     let forced = forced_degeneracy(mesh, cut, &reduced);
     energy.exclude(&forced.tets);
+    let facets = FacetElements::new(
+        mesh,
+        &cut.chart,
+        labels,
+        &reduced,
+        map,
+        energy.reference_scale(),
+    )
+    .map_err(StageError::Failed)?;
+    let (forced_folded_facets, nonplanar_facets) = (facets.forced(), facets.nonplanar());
+    energy.add_boundary_facets(facets);
     let mut result = untangle(
         &reduced,
         &energy,
@@ -234,7 +260,12 @@ pub fn repair(
         .zip(map)
         .map(|(a, b)| (a - b).amax())
         .fold(0.0, f64::max);
+    let folded = |m: &[Vec3]| folded_boundary_facets(mesh, &cut.chart, labels, m);
     Ok(RepairOutcome {
+        folded_facets_before: folded(map),
+        folded_facets_after: folded(&new_map),
+        forced_folded_facets,
+        nonplanar_facets,
         inverted_before: before.len(),
         inverted_after: after.len(),
         inverted_after_forced,

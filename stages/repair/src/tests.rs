@@ -11,6 +11,7 @@ use polycube_pipeline::{
     CubeRotation, Params, PipelineState, RunContext, StageCache, StageError, StageKind,
 };
 
+use crate::boundary_orientation::FacetElements;
 use crate::chart_gluing::ChartGluing;
 use crate::foldover_free::{FoldoverFreeEnergy, Reference};
 use crate::reduced_map::ReducedMap;
@@ -31,6 +32,30 @@ fn model(name: &str) -> Option<(Arc<PreparedMesh>, polycube_pipeline::Cut)> {
     }
     let raw = polycube_mesh::io::read_path(&path).expect("model reads");
     let mesh = Arc::new(PreparedMesh::prepare(&raw).expect("model validates"));
+    let cut = polycube_cut::compute_cut(mesh.mesh()).expect("cut");
+    Some((mesh, cut))
+}
+
+/// Like [`model`], but split by Sec. 3 only, without the split of chords
+/// (`polycube_mesh::chords`) that `PreparedMesh::prepare` adds: a mesh with
+/// interior edges between boundary vertices, which the constraints can
+/// force flat.
+fn model_with_chords(name: &str) -> Option<(Arc<PreparedMesh>, polycube_pipeline::Cut)> {
+    let (prepared, _) = model(name)?;
+    let path = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/models"
+    ))
+    .join(name);
+    let raw = polycube_mesh::io::read_path(&path).expect("model reads");
+    let input = polycube_mesh::TetMesh::from_raw(&raw).expect("model validates");
+    let split = polycube_mesh::split_boundary_tets(&input.mesh);
+    let mesh = Arc::new(PreparedMesh {
+        topology: polycube_mesh::Topology::of(&split.mesh),
+        split,
+        ..(*prepared).clone()
+    });
+    assert!(polycube_mesh::chords::chord_edge_count(mesh.mesh()) > 0);
     let cut = polycube_cut::compute_cut(mesh.mesh()).expect("cut");
     Some((mesh, cut))
 }
@@ -344,7 +369,7 @@ fn cancellation_leaves_no_result() {
 
 #[test]
 fn tets_around_an_interior_edge_in_a_boundary_plane_are_reported_as_forced() {
-    let Some((mesh, cut)) = model("cube.mesh") else {
+    let Some((mesh, cut)) = model_with_chords("cube.mesh") else {
         return;
     };
     let mut state = scaled_identity_state(mesh.clone(), cut, 4.0);
@@ -413,4 +438,119 @@ fn tets_around_an_interior_edge_in_a_boundary_plane_are_reported_as_forced() {
         report_usize(&out, "inverted_after_forced")
     );
     assert_planes_kept(&state, &out);
+}
+
+#[test]
+fn a_boundary_folded_over_in_its_plane_is_unfolded() {
+    let Some((mesh, cut)) = model("cube.mesh") else {
+        return;
+    };
+    let mut state = scaled_identity_state(mesh.clone(), cut, 4.0);
+    let m = mesh.mesh();
+    let conn = m.conn();
+    let p = m.positions();
+    // A vertex inside the face z = 0 pushed in the plane past a neighbour
+    // on that face: the facets around it fold over, tets invert.
+    let inside =
+        |v: usize| p[v].z == 0.0 && p[v].x > 0.1 && p[v].x < 0.9 && p[v].y > 0.1 && p[v].y < 0.9;
+    let (v, w) = conn
+        .edges
+        .iter()
+        .filter(|_| true)
+        .find_map(|&[a, b]| (inside(a) && inside(b)).then_some((a, b)))
+        .expect("the face z = 0 has an edge inside it");
+    let target = {
+        let map = state.map.as_deref().unwrap();
+        let c = |u: usize| cut_copy(&state, u);
+        map[c(w)] + (map[c(w)] - map[c(v)]) * 0.5
+    };
+    let cut = state.cut.clone().unwrap();
+    for (c, &origin) in cut.chart.vertex_origin.iter().enumerate() {
+        if origin == v {
+            state.map.as_mut().unwrap()[c] = target;
+        }
+    }
+    let out = run_repair(&state, &[]).expect("repair runs");
+    eprintln!("folded: {}", out.report["repair"]);
+    assert!(report_usize(&out, "folded_facets_before") >= 1);
+    assert_eq!(report_usize(&out, "folded_facets_after"), 0);
+    assert_eq!(report_usize(&out, "inverted_after"), 0);
+    assert_eq!(report_usize(&out, "forced_folded_facets"), 0);
+    assert_eq!(report_usize(&out, "nonplanar_facets"), 0);
+    assert_planes_kept(&state, &out);
+}
+
+/// A chart copy of mesh vertex `v`.
+fn cut_copy(state: &PipelineState, v: usize) -> usize {
+    let cut = state.cut.as_deref().unwrap();
+    cut.chart
+        .vertex_origin
+        .iter()
+        .position(|&o| o == v)
+        .unwrap()
+}
+
+#[test]
+fn the_boundary_facet_energy_gradient_matches_finite_differences() {
+    let Some((mesh, cut)) = model("cube.mesh") else {
+        return;
+    };
+    let mut state = scaled_identity_state(mesh.clone(), cut, 4.0);
+    perturb_interior(&mut state, 1.0, 0.2, 3);
+    let (m, cut) = (mesh.mesh(), state.cut.as_deref().unwrap());
+    let (map, labels) = (
+        state.map.as_deref().unwrap(),
+        state.labels.as_deref().unwrap(),
+    );
+    let transitions = state.transitions.as_deref().unwrap();
+    let reduced = ReducedMap::new(m, cut, transitions, labels, map).unwrap();
+    let mut energy = FoldoverFreeEnergy::new(m, &cut.chart, map, 0.3, Reference::Input).unwrap();
+    let scale = energy.reference_scale();
+    let facets = FacetElements::new(m, &cut.chart, labels, &reduced, map, scale).unwrap();
+    // Every facet of the cube lies in its plane; corners and edge lines
+    // leave some facets fixed, but none has all three corners on one line.
+    assert_eq!(facets.len(), m.conn().boundary.len());
+    assert!(facets.folded(map).is_empty());
+    // Only the facets' terms: the tets out, so their gradient is all there is.
+    energy.exclude(&(0..m.tet_count()).collect::<Vec<_>>());
+    energy.add_boundary_facets(facets);
+    let n = reduced.gluing.vertex_count();
+    let eps = 0.05;
+    let value = |x: &[f64]| energy.value(&reduced.map(x), eps);
+    // Free coordinates shaken, boundary ones (in their planes) included, so
+    // facets are distorted and the gradient is far from zero.
+    let x: Vec<f64> = reduced
+        .initial()
+        .iter()
+        .enumerate()
+        .map(|(k, v)| v + 0.05 * (k as f64 * 1.7).sin())
+        .collect();
+    let mut cg = vec![Vec3::zeros(); n];
+    let e = energy.value_and_gradient(&reduced.map(&x), eps, &mut cg);
+    assert!((e - value(&x)).abs() <= 1e-12 * e.abs());
+    let mut g = vec![0.0; x.len()];
+    reduced.pull_back(&cg, &mut Vec::new(), &mut g);
+    let on_boundary = &m.conn().vertex_on_boundary;
+    let boundary: Vec<usize> = (0..x.len())
+        .filter(|&k| {
+            on_boundary[cut.chart.vertex_origin[reduced.gluing.canonical[reduced.variables[k].0]]]
+        })
+        .step_by(7)
+        .take(40)
+        .collect();
+    assert!(boundary.len() >= 20);
+    let largest = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    assert!(largest > 0.0);
+    for k in boundary {
+        let h = 1e-4;
+        let (mut xp, mut xm) = (x.clone(), x.clone());
+        xp[k] += h;
+        xm[k] -= h;
+        let fd = (value(&xp) - value(&xm)) / (2.0 * h);
+        assert!(
+            (fd - g[k]).abs() <= 1e-5 * (g[k].abs() + 1e-3 * largest),
+            "variable {k}: gradient {} vs finite difference {fd}",
+            g[k]
+        );
+    }
 }

@@ -190,14 +190,20 @@ pub fn prepare_with_lifted_map(
     for (t, tet) in mesh.tets().iter().enumerate() {
         let origin = tets[prepared.split.tet_origin[t]];
         let anchor = f_in[origin[0]];
-        let centroid = origin
-            .iter()
-            .map(|&v| lift(&f_in[v], &anchor))
-            .sum::<Vec3>()
-            / 4.0;
+        let lifted = origin.map(|v| lift(&f_in[v], &anchor));
+        // f is linear on each input tet, and a vertex the splits added
+        // (centroid, chord midpoint, facet centroid) lies in its tet's
+        // origin: interpolate there.
+        let p = origin.map(|v| positions[v]);
+        let edges = nalgebra::Matrix3::from_columns(&[p[1] - p[0], p[2] - p[0], p[3] - p[0]]);
+        let inverse = edges.try_inverse().expect("input tets are not flat");
         for &v in tet {
             if v >= f_in.len() {
-                f_split[v] = centroid;
+                let mu = inverse * (mesh.positions()[v] - p[0]);
+                f_split[v] = lifted[0]
+                    + (lifted[1] - lifted[0]) * mu.x
+                    + (lifted[2] - lifted[0]) * mu.y
+                    + (lifted[3] - lifted[0]) * mu.z;
             }
         }
     }

@@ -1,0 +1,272 @@
+//! The barrier energy of one hex, from its nine Jacobian frames (the eight
+//! corner frames and the centre frame Verdict's scaled Jacobian measures,
+//! Stimpson et al. 2007), with its gradient per corner (Sec. 10; the barrier
+//! follows the foldover-free regularization of Garanzha et al. 2021).
+//!
+//! Each frame J (3 x 3, columns the frame's edge vectors) is measured by the
+//! scale-free shape ratio s = det J / (|J|_F^2 / 3)^(3/2), which lies in
+//! [-1, 1], is 1 exactly for a scaled rotation and has the sign of det J.
+//! Its energy is 1 / chi(s, eps) with chi(s, eps) = (s + sqrt(eps^2 + s^2)) / 2:
+//! for eps = 0 that is 1 / s, a barrier that is infinite at a flat frame; for
+//! eps > 0 it is finite for inverted frames too and still decreases towards
+//! positive s, so an inverted hex can be untangled, and it approaches the pure
+//! barrier as eps shrinks. Scale-free means a hex is not pulled towards any
+//! size, only towards a cube shape, so padding layers of any thickness are fine.
+
+use polycube_mesh::Vec3;
+
+/// Per frame and per hex corner, the coefficient of that corner's position in
+/// each of the frame's three columns: column c of frame f is
+/// sum over k of `FRAME_WEIGHTS[f][k][c]` times corner k.
+pub const FRAME_WEIGHTS: [[[f64; 3]; 8]; 9] = frame_weights();
+
+/// The three neighbours of each corner in the order that makes the corner
+/// frame right-handed on a valid hex (Verdict's order; `HexMesh` numbering).
+const CORNER_NEIGHBOURS: [[usize; 3]; 8] = [
+    [1, 3, 4],
+    [2, 0, 5],
+    [3, 1, 6],
+    [0, 2, 7],
+    [7, 5, 0],
+    [4, 6, 1],
+    [5, 7, 2],
+    [6, 4, 3],
+];
+
+const fn frame_weights() -> [[[f64; 3]; 8]; 9] {
+    let mut w = [[[0.0; 3]; 8]; 9];
+    let mut corner = 0;
+    while corner < 8 {
+        let mut c = 0;
+        while c < 3 {
+            w[corner][CORNER_NEIGHBOURS[corner][c]][c] += 1.0;
+            w[corner][corner][c] -= 1.0;
+            c += 1;
+        }
+        corner += 1;
+    }
+    // The centre frame: derivatives of the trilinear map at the centre
+    // (times 4), the principal axes of Verdict.
+    let signs: [[f64; 8]; 3] = [
+        [-1.0, 1.0, 1.0, -1.0, -1.0, 1.0, 1.0, -1.0],
+        [-1.0, -1.0, 1.0, 1.0, -1.0, -1.0, 1.0, 1.0],
+        [-1.0, -1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0],
+    ];
+    let mut k = 0;
+    while k < 8 {
+        let mut c = 0;
+        while c < 3 {
+            w[8][k][c] = signs[c][k];
+            c += 1;
+        }
+        k += 1;
+    }
+    w
+}
+
+/// The columns of frame `f` of a hex with corners `p`.
+pub fn frame(p: &[Vec3; 8], f: usize) -> [Vec3; 3] {
+    let mut cols = [Vec3::zeros(); 3];
+    for (k, w) in FRAME_WEIGHTS[f].iter().enumerate() {
+        for c in 0..3 {
+            if w[c] != 0.0 {
+                cols[c] += p[k] * w[c];
+            }
+        }
+    }
+    cols
+}
+
+/// The shape ratio s of a frame: det J / (|J|_F^2 / 3)^(3/2), in [-1, 1];
+/// 0 for a zero frame.
+pub fn shape_ratio(j: &[Vec3; 3]) -> f64 {
+    let m = (j[0].norm_squared() + j[1].norm_squared() + j[2].norm_squared()) / 3.0;
+    if m <= 0.0 {
+        return 0.0;
+    }
+    j[0].cross(&j[1]).dot(&j[2]) / (m * m.sqrt())
+}
+
+/// The smallest shape ratio over the nine frames: positive exactly when
+/// every frame Verdict's scaled Jacobian looks at is positive.
+pub fn min_shape_ratio(p: &[Vec3; 8]) -> f64 {
+    (0..9)
+        .map(|f| shape_ratio(&frame(p, f)))
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn chi(s: f64, eps: f64) -> (f64, f64) {
+    let r = (eps * eps + s * s).sqrt();
+    let value = 0.5 * (s + r);
+    let slope = if r > 0.0 { 0.5 * (1.0 + s / r) } else { 1.0 };
+    (value, slope)
+}
+
+/// The energy of one frame and its derivative with respect to the columns;
+/// `None` for a zero frame (every position of a corner collapsed onto its
+/// neighbours), which no step may reach.
+pub fn frame_energy(j: &[Vec3; 3], eps: f64) -> Option<(f64, [Vec3; 3])> {
+    let m = (j[0].norm_squared() + j[1].norm_squared() + j[2].norm_squared()) / 3.0;
+    if m <= 0.0 || !m.is_finite() {
+        return None;
+    }
+    let det = j[0].cross(&j[1]).dot(&j[2]);
+    let m32 = m * m.sqrt();
+    let s = det / m32;
+    let (c, dc) = chi(s, eps);
+    if c <= 0.0 {
+        return None;
+    }
+    let energy = 1.0 / c;
+    let de_ds = -dc / (c * c);
+    // ds/dJ = cof(J) / m^(3/2) - det J / m^(5/2).
+    let cof = [j[1].cross(&j[2]), j[2].cross(&j[0]), j[0].cross(&j[1])];
+    let k = det / (m32 * m);
+    let grad = [0, 1, 2].map(|c| (cof[c] / m32 - j[c] * k) * de_ds);
+    Some((energy, grad))
+}
+
+/// The frames each corner appears in: its own, its three neighbours' and the centre.
+pub const FRAMES_OF_CORNER: [[usize; 5]; 8] = frames_of_corner();
+
+const fn frames_of_corner() -> [[usize; 5]; 8] {
+    let mut out = [[8; 5]; 8];
+    let mut k = 0;
+    while k < 8 {
+        let mut n = 0;
+        let mut f = 0;
+        while f < 8 {
+            let w = FRAME_WEIGHTS[f][k];
+            if w[0] != 0.0 || w[1] != 0.0 || w[2] != 0.0 {
+                out[k][n] = f;
+                n += 1;
+            }
+            f += 1;
+        }
+        k += 1;
+    }
+    out
+}
+
+/// The energy of a hex (the sum over its nine frames) and, when `grad` is
+/// given, adds the derivative with respect to corner `corner` to it.
+/// `None` when a frame is zero.
+pub fn hex_energy(p: &[Vec3; 8], eps: f64, corner: Option<(usize, &mut Vec3)>) -> Option<f64> {
+    frames_energy(p, eps, &[0, 1, 2, 3, 4, 5, 6, 7, 8], corner)
+}
+
+/// The part of [`hex_energy`] that depends on corner `k`: the energy of the
+/// five frames it appears in, with the gradient added to `grad`.
+pub fn corner_energy(p: &[Vec3; 8], eps: f64, k: usize, grad: Option<&mut Vec3>) -> Option<f64> {
+    frames_energy(p, eps, &FRAMES_OF_CORNER[k], grad.map(|g| (k, g)))
+}
+
+fn frames_energy(
+    p: &[Vec3; 8],
+    eps: f64,
+    frames: &[usize],
+    corner: Option<(usize, &mut Vec3)>,
+) -> Option<f64> {
+    let mut total = 0.0;
+    let mut out = corner;
+    for &f in frames {
+        let j = frame(p, f);
+        let (e, g) = frame_energy(&j, eps)?;
+        total += e;
+        if let Some((k, acc)) = out.as_mut() {
+            let w = FRAME_WEIGHTS[f][*k];
+            for c in 0..3 {
+                if w[c] != 0.0 {
+                    **acc += g[c] * w[c];
+                }
+            }
+        }
+    }
+    Some(total)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cube() -> [Vec3; 8] {
+        [
+            [0., 0., 0.],
+            [1., 0., 0.],
+            [1., 1., 0.],
+            [0., 1., 0.],
+            [0., 0., 1.],
+            [1., 0., 1.],
+            [1., 1., 1.],
+            [0., 1., 1.],
+        ]
+        .map(|c| Vec3::new(c[0], c[1], c[2]))
+    }
+
+    #[test]
+    fn a_cube_has_shape_ratio_one_in_every_frame() {
+        let p = cube();
+        for f in 0..9 {
+            assert!(
+                (shape_ratio(&frame(&p, f)) - 1.0).abs() < 1e-12,
+                "frame {f}"
+            );
+        }
+        let e = hex_energy(&p, 0.0, None).unwrap();
+        assert!((e - 9.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_gradient_matches_finite_differences() {
+        let mut p = cube();
+        p[6] += Vec3::new(0.3, -0.2, 0.4);
+        p[1] += Vec3::new(-0.1, 0.25, 0.05);
+        for eps in [0.0, 0.3] {
+            for k in [0, 6] {
+                let mut g = Vec3::zeros();
+                hex_energy(&p, eps, Some((k, &mut g))).unwrap();
+                let h = 1e-6;
+                for d in 0..3 {
+                    let mut a = p;
+                    let mut b = p;
+                    a[k][d] += h;
+                    b[k][d] -= h;
+                    let fd = (hex_energy(&a, eps, None).unwrap()
+                        - hex_energy(&b, eps, None).unwrap())
+                        / (2.0 * h);
+                    assert!(
+                        (fd - g[d]).abs() < 1e-5 * (1.0 + fd.abs()),
+                        "{fd} vs {}",
+                        g[d]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_corner_moves_only_the_frames_it_is_in() {
+        let mut p = cube();
+        p[3] += Vec3::new(0.2, 0.1, -0.3);
+        let mut q = p;
+        q[3] += Vec3::new(-0.1, 0.05, 0.1);
+        let full = hex_energy(&q, 0.0, None).unwrap() - hex_energy(&p, 0.0, None).unwrap();
+        let part =
+            corner_energy(&q, 0.0, 3, None).unwrap() - corner_energy(&p, 0.0, 3, None).unwrap();
+        assert!((full - part).abs() < 1e-12, "{full} vs {part}");
+        assert_eq!(FRAMES_OF_CORNER[0], [0, 1, 3, 4, 8]);
+    }
+
+    #[test]
+    fn an_inverted_corner_has_finite_energy_only_with_eps() {
+        let mut p = cube();
+        // Push corner 0 through the opposite face: its frame turns inside out.
+        p[0] = Vec3::new(0.8, 0.8, 1.2);
+        assert!(min_shape_ratio(&p) < 0.0);
+        assert!(hex_energy(&p, 0.1, None).unwrap().is_finite());
+        // Moving it back lowers the energy: the barrier untangles.
+        let mut q = p;
+        q[0] = Vec3::new(0.4, 0.4, 0.6);
+        assert!(hex_energy(&q, 0.1, None).unwrap() < hex_energy(&p, 0.1, None).unwrap());
+    }
+}

@@ -1,0 +1,26 @@
+//! The `improve_hex` stage (Sec. 10; issue 6 item 6): the raw hex mesh of
+//! extraction is squeezed flat where a polycube edge lies on a smooth part of
+//! the boundary, so some hexes have a scaled Jacobian near or below zero.
+//! [`pad`] adds one layer of hexes along the whole boundary, after which
+//! [`smooth`] moves the vertices by the barrier energy of [`frame_energy`]
+//! (boundary vertices sliding on the input [`Surface`], fixed near its
+//! creases) until every hex is positive, never letting a hex fall below a
+//! floor it was above. [`PadAndSmooth`] is the built-in stage: it keeps the
+//! padded mesh only where the layer helps ([`improve`]) and reports the
+//! extracted and the final figures side by side in the `improve_hex` report
+//! section; the pipeline keeps the extracted mesh as `raw_hex`.
+
+pub mod frame_energy;
+pub mod padding;
+pub mod smoothing;
+pub mod stage;
+pub mod surface;
+#[cfg(test)]
+mod test_meshes;
+#[cfg(test)]
+mod tests;
+
+pub use padding::{DEFAULT_DEPTH, Padding, pad};
+pub use smoothing::{CREASE_GAP, SmoothOptions, Smoothing, smooth};
+pub use stage::{ImproveOptions, PARAMETERS, PadAndSmooth, PadMode, figures, improve};
+pub use surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};

@@ -1,0 +1,476 @@
+//! Smoothing that keeps every hex positive (Sec. 10): untangling and
+//! smoothing of the vertices by the frame barrier energy of
+//! [`crate::frame_energy`], one vertex at a time (nonlinear Gauss-Seidel).
+//!
+//! Each free vertex takes a Newton step on the energy of its hexes (Hessian by
+//! finite differences of the exact gradient, gradient descent where it is not
+//! positive definite), with a backtracking line search. A step is accepted
+//! only if it lowers the energy and no incident hex ends below the smaller of
+//! its old scaled Jacobian and `floor`: hexes above the floor stay above it,
+//! hexes below it only improve, so the minimum never drops and the count of
+//! bad hexes never grows. The regularization eps of the barrier follows the
+//! worst frame (Garanzha et al. 2021): positive while some frame is not, so
+//! inverted hexes have a finite energy that decreases towards valid ones, and
+//! zero once all are valid, a true barrier.
+//!
+//! Boundary vertices slide on the input boundary: the step is taken in the
+//! tangent plane of the nearest input triangle and the result projected to
+//! its closest point on the input boundary, so a sliding vertex stays on the
+//! input surface to rounding error. A boundary vertex within
+//! [`CREASE_GAP`] local edge lengths of an input crease stays fixed, and no
+//! sliding vertex may come that close to one, so creases and corners stay.
+//! Only vertices near a change are revisited: a vertex whose step was
+//! negligible rests until a neighbour moves.
+
+use polycube_hexex::hex_boundary;
+use polycube_mesh::quality::hex_scaled_jacobian;
+use polycube_mesh::{HexMesh, Vec3};
+use polycube_pipeline::StageError;
+
+use crate::frame_energy::{corner_energy, min_shape_ratio};
+use crate::surface::{Surface, SurfaceQuery};
+
+/// Distance to an input crease, in local edge lengths, within which a
+/// boundary vertex stays fixed: extraction puts feature vertices on the
+/// crease, and a vertex that comes closer while sliding would round it off.
+pub const CREASE_GAP: f64 = 0.2;
+
+/// Options of [`smooth`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmoothOptions {
+    /// Most sweeps over the active vertices.
+    pub iterations: usize,
+    /// Scaled Jacobian no hex above it may fall below.
+    pub floor: f64,
+    /// Sweeps over every active vertex; later sweeps only visit the vertices
+    /// of hexes below `target` and their neighbours, so the cost follows the
+    /// bad places, not the mesh size.
+    pub global_sweeps: usize,
+    /// Scaled Jacobian below which a hex keeps its neighbourhood active after the global sweeps.
+    pub target: f64,
+}
+
+impl Default for SmoothOptions {
+    fn default() -> Self {
+        SmoothOptions {
+            iterations: 40,
+            floor: 0.1,
+            global_sweeps: 8,
+            target: 0.3,
+        }
+    }
+}
+
+/// What smoothing did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Smoothing {
+    /// Sweeps run.
+    pub sweeps: usize,
+    /// Vertex steps accepted.
+    pub accepted_steps: usize,
+    /// Interior vertices (free).
+    pub interior_vertices: usize,
+    /// Boundary vertices sliding on the input boundary.
+    pub sliding_vertices: usize,
+    /// Boundary vertices kept where they were (near creases, or no surface given).
+    pub fixed_vertices: usize,
+    /// Largest distance of a sliding vertex from the input boundary after smoothing.
+    pub max_sliding_distance: f64,
+    /// Smallest scaled Jacobian before and after.
+    pub min_scaled_jacobian: [f64; 2],
+}
+
+/// Step, relative to the local edge length, below which a vertex counts as
+/// converged: finer moves change no reported figure.
+const REST: f64 = 1e-2;
+/// Relative first-order energy change per edge length below which a vertex
+/// is not moved: the Newton step costs three more gradients.
+const STATIONARY: f64 = 1e-3;
+/// Line-search halvings per step.
+const HALVINGS: usize = 8;
+
+struct Adjacency {
+    start: Vec<usize>,
+    /// (hex, corner) pairs per vertex.
+    entries: Vec<(usize, usize)>,
+}
+
+impl Adjacency {
+    fn new(hex: &HexMesh) -> Self {
+        let n = hex.positions.len();
+        let mut start = vec![0; n + 1];
+        for cell in &hex.hexes {
+            for &v in cell {
+                start[v + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut entries = vec![(0, 0); start[n]];
+        for (h, cell) in hex.hexes.iter().enumerate() {
+            for (k, &v) in cell.iter().enumerate() {
+                entries[fill[v]] = (h, k);
+                fill[v] += 1;
+            }
+        }
+        Adjacency { start, entries }
+    }
+
+    fn of(&self, v: usize) -> &[(usize, usize)] {
+        &self.entries[self.start[v]..self.start[v + 1]]
+    }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Role {
+    Free,
+    Sliding,
+    Fixed,
+}
+
+/// Corners of hex `h` with vertex `v` (at corner `k`) moved to `x`.
+fn corners(hex: &HexMesh, h: usize, k: usize, x: &Vec3) -> [Vec3; 8] {
+    let mut p = hex.hexes[h].map(|u| hex.positions[u]);
+    p[k] = *x;
+    p
+}
+
+/// The energy of the hexes around one vertex at `x`, with its gradient.
+fn local(hex: &HexMesh, around: &[(usize, usize)], x: &Vec3, eps: f64) -> Option<(f64, Vec3)> {
+    let mut g = Vec3::zeros();
+    let mut e = 0.0;
+    for &(h, k) in around {
+        e += corner_energy(&corners(hex, h, k, x), eps, k, Some(&mut g))?;
+    }
+    Some((e, g))
+}
+
+fn local_energy(hex: &HexMesh, around: &[(usize, usize)], x: &Vec3, eps: f64) -> Option<f64> {
+    let mut e = 0.0;
+    for &(h, k) in around {
+        e += corner_energy(&corners(hex, h, k, x), eps, k, None)?;
+    }
+    Some(e)
+}
+
+/// Mean length of the hex edges at `v`.
+fn local_length(hex: &HexMesh, around: &[(usize, usize)], v: usize) -> f64 {
+    const NEIGHBOURS: [[usize; 3]; 8] = [
+        [1, 3, 4],
+        [2, 0, 5],
+        [3, 1, 6],
+        [0, 2, 7],
+        [7, 5, 0],
+        [4, 6, 1],
+        [5, 7, 2],
+        [6, 4, 3],
+    ];
+    let x = hex.positions[v];
+    let mut sum = 0.0;
+    for &(h, k) in around {
+        for n in NEIGHBOURS[k] {
+            sum += (hex.positions[hex.hexes[h][n]] - x).norm();
+        }
+    }
+    sum / (3 * around.len()).max(1) as f64
+}
+
+fn boundary_roles(hex: &HexMesh, adjacency: &Adjacency, query: Option<&SurfaceQuery>) -> Vec<Role> {
+    let mut roles = vec![Role::Free; hex.positions.len()];
+    for q in hex_boundary(hex).quads {
+        for v in q {
+            roles[v] = Role::Fixed;
+        }
+    }
+    if let Some(query) = query {
+        let mut hint = 0;
+        for (v, role) in roles.iter_mut().enumerate() {
+            if *role == Role::Fixed {
+                let h = local_length(hex, adjacency.of(v), v);
+                if query.crease_distance(&hex.positions[v], &mut hint) >= CREASE_GAP * h {
+                    *role = Role::Sliding;
+                }
+            }
+        }
+    }
+    roles
+}
+
+/// The eps of the barrier for the worst frame shape ratio `s_min`.
+fn regularization(s_min: f64) -> f64 {
+    if s_min > 1e-3 {
+        0.0
+    } else {
+        (-2.0 * s_min).clamp(1e-3, 0.5)
+    }
+}
+
+/// Smooths `hex` in place. With `surface` (the input boundary), boundary
+/// vertices away from its creases slide on it; without, all stay fixed.
+/// `cancelled` is polled once per sweep.
+pub fn smooth(
+    hex: &mut HexMesh,
+    surface: Option<&Surface>,
+    options: &SmoothOptions,
+    cancelled: &dyn Fn() -> Result<(), StageError>,
+) -> Result<Smoothing, StageError> {
+    let query = surface.map(SurfaceQuery::new);
+    let adjacency = Adjacency::new(hex);
+    let roles = boundary_roles(hex, &adjacency, query.as_ref());
+    let mut sj: Vec<f64> = (0..hex.hexes.len())
+        .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
+        .collect();
+    let min_of = |sj: &[f64]| sj.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut out = Smoothing {
+        interior_vertices: roles.iter().filter(|r| **r == Role::Free).count(),
+        sliding_vertices: roles.iter().filter(|r| **r == Role::Sliding).count(),
+        fixed_vertices: roles.iter().filter(|r| **r == Role::Fixed).count(),
+        min_scaled_jacobian: [min_of(&sj), f64::NAN],
+        ..Smoothing::default()
+    };
+    let n = hex.positions.len();
+    let mut active: Vec<bool> = roles
+        .iter()
+        .enumerate()
+        .map(|(v, r)| *r != Role::Fixed && !adjacency.of(v).is_empty())
+        .collect();
+    let mut hints = vec![0usize; n];
+    let mut crease_hint = 0usize;
+    let project = |x: &Vec3, hint: &mut usize| -> (Vec3, Vec3) {
+        let query = query
+            .as_ref()
+            .expect("sliding vertices only with a surface");
+        query.project(x, hint)
+    };
+    for sweep in 0..options.iterations {
+        cancelled()?;
+        if sweep >= options.global_sweeps {
+            restrict_to_bad(hex, &adjacency, &sj, options.target, &mut active);
+        }
+        if !active.iter().any(|a| *a) {
+            break;
+        }
+        out.sweeps += 1;
+        let s_min = (0..hex.hexes.len())
+            .map(|h| min_shape_ratio(&hex.hexes[h].map(|v| hex.positions[v])))
+            .fold(f64::INFINITY, f64::min);
+        let eps = regularization(s_min);
+        let mut next_active = vec![false; n];
+        for v in 0..n {
+            if !active[v] {
+                continue;
+            }
+            let around = adjacency.of(v);
+            let x = hex.positions[v];
+            let Some((e0, g)) = local(hex, around, &x, eps) else {
+                continue;
+            };
+            let h = local_length(hex, around, v);
+            // A vertex with no length around it (NaN or zero) cannot step,
+            // and one whose energy a whole edge length would change by less
+            // than STATIONARY (to first order) is at rest already.
+            if h.is_nan() || h <= 0.0 || g.norm() * h <= STATIONARY * e0 {
+                continue;
+            }
+            let normal = if roles[v] == Role::Sliding {
+                Some(project(&x, &mut hints[v]).1)
+            } else {
+                None
+            };
+            let tangent = |d: Vec3| match normal {
+                Some(n) => d - n * n.dot(&d),
+                None => d,
+            };
+            let mut d = newton_direction(hex, around, &x, eps, h, &g).map(tangent);
+            let gt = tangent(g);
+            if d.is_none_or(|d| d.dot(&gt) >= 0.0) {
+                let len = gt.norm();
+                if len == 0.0 {
+                    continue;
+                }
+                d = Some(-gt / len * (0.1 * h));
+            }
+            let mut d = d.expect("set above");
+            let cap = 0.3 * h;
+            if d.norm() > cap {
+                d *= cap / d.norm();
+            }
+            let mut t = 1.0;
+            for _ in 0..HALVINGS {
+                let mut y = x + d * t;
+                if roles[v] == Role::Sliding {
+                    let mut hint = hints[v];
+                    y = project(&y, &mut hint).0;
+                    // A projection far from the step jumped to another sheet.
+                    let jumped = (y - x).norm() > 2.0 * (d * t).norm() + 1e-12 * h;
+                    let at_crease = query
+                        .as_ref()
+                        .is_some_and(|q| q.crease_distance(&y, &mut crease_hint) < CREASE_GAP * h);
+                    if jumped || at_crease {
+                        t *= 0.5;
+                        continue;
+                    }
+                    hints[v] = hint;
+                }
+                let better = local_energy(hex, around, &y, eps).is_some_and(|e| e < e0);
+                let new_sj: Option<Vec<f64>> = better.then(|| {
+                    around
+                        .iter()
+                        .map(|&(hh, k)| hex_scaled_jacobian(&corners(hex, hh, k, &y)))
+                        .collect()
+                });
+                let ok = new_sj.as_ref().is_some_and(|s| {
+                    around
+                        .iter()
+                        .zip(s)
+                        .all(|(&(hh, _), &q)| q >= sj[hh].min(options.floor))
+                });
+                if ok {
+                    for (&(hh, _), q) in around.iter().zip(new_sj.expect("ok")) {
+                        sj[hh] = q;
+                    }
+                    hex.positions[v] = y;
+                    out.accepted_steps += 1;
+                    if (y - x).norm() > REST * h {
+                        next_active[v] = true;
+                        for &(hh, _) in around {
+                            for &u in &hex.hexes[hh] {
+                                if roles[u] != Role::Fixed {
+                                    next_active[u] = true;
+                                }
+                            }
+                        }
+                    }
+                    break;
+                }
+                t *= 0.5;
+            }
+        }
+        active = next_active;
+    }
+    out.min_scaled_jacobian[1] = min_of(&sj);
+    if let Some(query) = &query {
+        for v in (0..n).filter(|&v| roles[v] == Role::Sliding) {
+            let d = query.distance(&hex.positions[v], &mut hints[v]);
+            out.max_sliding_distance = out.max_sliding_distance.max(d);
+        }
+    }
+    Ok(out)
+}
+
+/// Keeps only the active vertices within one ring of a hex below `target`.
+fn restrict_to_bad(
+    hex: &HexMesh,
+    adjacency: &Adjacency,
+    sj: &[f64],
+    target: f64,
+    active: &mut [bool],
+) {
+    let mut near = vec![false; hex.positions.len()];
+    for (h, cell) in hex.hexes.iter().enumerate() {
+        if sj[h] < target {
+            for &v in cell {
+                for &(hh, _) in adjacency.of(v) {
+                    for &u in &hex.hexes[hh] {
+                        near[u] = true;
+                    }
+                }
+            }
+        }
+    }
+    for (a, n) in active.iter_mut().zip(near) {
+        *a &= n;
+    }
+}
+
+/// The Newton step -H^-1 g with H from finite differences of the gradient;
+/// `None` where H is not positive definite.
+fn newton_direction(
+    hex: &HexMesh,
+    around: &[(usize, usize)],
+    x: &Vec3,
+    eps: f64,
+    h: f64,
+    g: &Vec3,
+) -> Option<Vec3> {
+    let delta = 1e-5 * h;
+    let mut hess = nalgebra::Matrix3::<f64>::zeros();
+    for j in 0..3 {
+        let mut y = *x;
+        y[j] += delta;
+        let (_, gj) = local(hex, around, &y, eps)?;
+        hess.set_column(j, &((gj - g) / delta));
+    }
+    let sym = (hess + hess.transpose()) * 0.5;
+    let chol = sym.cholesky()?;
+    Some(-chol.solve(g))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::Surface;
+    use crate::test_meshes::grid;
+
+    fn no_cancel() -> Result<(), StageError> {
+        Ok(())
+    }
+
+    fn min_sj(hex: &HexMesh) -> f64 {
+        (0..hex.hexes.len())
+            .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn an_inverted_interior_vertex_is_untangled_and_the_boundary_stays_put() {
+        let mut hex = grid([4, 4, 4], 1.0);
+        let boundary_before = hex.positions.clone();
+        // Vertex (2, 2, 2) pushed past its neighbour (3, 2, 2): four hexes inverted.
+        let v = 2 + 5 * (2 + 5 * 2);
+        hex.positions[v] = Vec3::new(3.4, 2.1, 1.9);
+        assert!(min_sj(&hex) < -0.1, "{}", min_sj(&hex));
+        let s = smooth(&mut hex, None, &SmoothOptions::default(), &no_cancel).unwrap();
+        assert!(min_sj(&hex) > 0.9, "min scaled Jacobian {}", min_sj(&hex));
+        assert!(s.min_scaled_jacobian[1] > 0.9);
+        assert_eq!(s.fixed_vertices, 125 - 27);
+        for q in hex_boundary(&hex).quads {
+            for u in q {
+                assert_eq!(hex.positions[u], boundary_before[u]);
+            }
+        }
+    }
+
+    #[test]
+    fn a_boundary_vertex_pushed_over_its_neighbour_slides_back_on_the_surface() {
+        let mut hex = grid([4, 4, 2], 1.0);
+        let quads = hex_boundary(&hex).quads;
+        let triangles: Vec<[usize; 3]> = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        let surface = Surface::from_indexed(&hex.positions, &triangles, 35.0);
+        // Vertex (2, 2, 2) of the top face, moved within the face past (3, 2, 2):
+        // the two hexes below it turn inside out and two others go flat.
+        let v = 2 + 5 * (2 + 5 * 2);
+        hex.positions[v] = Vec3::new(3.3, 2.2, 2.0);
+        assert!(min_sj(&hex) < -0.2, "{}", min_sj(&hex));
+        let s = smooth(
+            &mut hex,
+            Some(&surface),
+            &SmoothOptions::default(),
+            &no_cancel,
+        )
+        .unwrap();
+        assert!(min_sj(&hex) > 0.9, "min scaled Jacobian {}", min_sj(&hex));
+        // Sliding vertices: the top and bottom face inside their creases (3 x 3 each)
+        // and the sides (3 x 1 per side, between the top and bottom creases).
+        assert_eq!(s.sliding_vertices, 2 * 9 + 4 * 3);
+        // Stated tolerance: on the input surface to 1e-12 of the unit spacing.
+        assert!((hex.positions[v].z - 2.0).abs() < 1e-12);
+        assert!(s.max_sliding_distance < 1e-12, "{}", s.max_sliding_distance);
+        assert!((hex.positions[v] - Vec3::new(2.0, 2.0, 2.0)).norm() < 0.1);
+    }
+}

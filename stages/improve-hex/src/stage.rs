@@ -1,0 +1,362 @@
+//! The built-in `improve_hex` stage (Sec. 10): padding, then smoothing, with
+//! the quality of the extracted and of the final mesh side by side.
+//!
+//! A layer costs quality where the raw mesh is already good: at a sharp
+//! feature the new hexes are wedges that no vertex kept on the feature can
+//! square. So by default (`pad = true`) the stage smooths the raw mesh first
+//! and pads only when that leaves a hex below the smoothing target, keeping
+//! the padded result only if its worst hex is better (both are built at once
+//! when the raw minimum is below the target); `pad = always` forces the
+//! layer, `pad = false` never adds it.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use polycube_hexex::{QualityReport, Summary, hex_quality, histogram_json, quality_report};
+use polycube_mesh::HexMesh;
+use polycube_pipeline::{
+    Origin, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
+};
+use serde_json::{Value, json};
+
+use crate::padding::{DEFAULT_DEPTH, pad};
+use crate::smoothing::{SmoothOptions, Smoothing, smooth};
+use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface};
+
+/// The parameters `improve_hex` reads.
+pub const PARAMETERS: [&str; 7] = [
+    "enabled",
+    "pad",
+    "smooth",
+    "iterations",
+    "depth",
+    "floor",
+    "feature_angle",
+];
+
+/// When to add the boundary layer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PadMode {
+    /// Never.
+    Never,
+    /// When smoothing alone leaves a hex below the target and the layer
+    /// gives a better worst hex.
+    WhereItHelps,
+    /// Always.
+    Always,
+}
+
+/// Options of [`improve`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImproveOptions {
+    /// When to add the boundary layer.
+    pub pad: PadMode,
+    /// Smooth (else padding only).
+    pub smooth: bool,
+    /// Inward offset of the old boundary, in mean boundary edge lengths.
+    pub depth: f64,
+    /// Input edges sharper than this (degrees) are creases boundary vertices keep.
+    pub feature_angle_deg: f64,
+    /// The smoothing options (its `floor` also bounds the padding moves, its
+    /// `target` decides whether padding is tried).
+    pub smoothing: SmoothOptions,
+}
+
+impl Default for ImproveOptions {
+    fn default() -> Self {
+        ImproveOptions {
+            pad: PadMode::WhereItHelps,
+            smooth: true,
+            depth: DEFAULT_DEPTH,
+            feature_angle_deg: DEFAULT_FEATURE_ANGLE,
+            smoothing: SmoothOptions::default(),
+        }
+    }
+}
+
+impl ImproveOptions {
+    /// The options of `params`, refusing unknown names and values out of range.
+    pub fn from_params(params: &Params) -> Result<Self, StageError> {
+        if let Some(unknown) = params.0.keys().find(|k| !PARAMETERS.contains(&k.as_str())) {
+            return Err(StageError::InvalidParameter(format!(
+                "stage improve_hex (polycube-improve-hex) has no parameter {unknown:?}; it takes {}",
+                PARAMETERS.join(", ")
+            )));
+        }
+        let d = ImproveOptions::default();
+        let pad = match params.0.get("pad").map(String::as_str) {
+            None | Some("true") => PadMode::WhereItHelps,
+            Some("false") => PadMode::Never,
+            Some("always") => PadMode::Always,
+            Some(other) => {
+                return Err(StageError::InvalidParameter(format!(
+                    "pad = {other:?} must be true (where it helps), always or false"
+                )));
+            }
+        };
+        let o = ImproveOptions {
+            pad,
+            smooth: params.bool("smooth", d.smooth)?,
+            depth: params.f64("depth", d.depth)?,
+            feature_angle_deg: params.f64("feature_angle", d.feature_angle_deg)?,
+            smoothing: SmoothOptions {
+                iterations: params.usize("iterations", d.smoothing.iterations)?,
+                floor: params.f64("floor", d.smoothing.floor)?,
+                ..d.smoothing
+            },
+        };
+        if !(o.depth > 0.0 && o.depth < 1.0) {
+            return Err(StageError::InvalidParameter(format!(
+                "depth = {} must lie in (0, 1) boundary edge lengths",
+                o.depth
+            )));
+        }
+        if !(o.smoothing.floor >= 0.0 && o.smoothing.floor < 1.0) {
+            return Err(StageError::InvalidParameter(format!(
+                "floor = {} must lie in [0, 1)",
+                o.smoothing.floor
+            )));
+        }
+        if !(o.feature_angle_deg >= 0.0 && o.feature_angle_deg <= 180.0) {
+            return Err(StageError::InvalidParameter(format!(
+                "feature_angle = {} must lie in [0, 180] degrees",
+                o.feature_angle_deg
+            )));
+        }
+        Ok(o)
+    }
+}
+
+/// The figures of one mesh that the section puts side by side.
+pub fn figures(q: &QualityReport) -> Value {
+    let short = |s: &Summary| json!({"min": finite(s.min), "mean": finite(s.mean), "p1": finite(s.percentiles[0])});
+    json!({
+        "hexes": q.hexes,
+        "min_scaled_jacobian": finite(q.scaled_jacobian.min),
+        "mean_scaled_jacobian": finite(q.scaled_jacobian.mean),
+        "negative_scaled_jacobian": finite(q.scaled_jacobian.negative_fraction),
+        "nonpositive_scaled_jacobian": finite(q.scaled_jacobian.nonpositive_fraction),
+        "shape": short(&q.shape),
+        "stretch": short(&q.stretch),
+        "hausdorff_rel": finite(q.hausdorff_relative()),
+        "volume_ratio": finite(q.volume_ratio()),
+        "closed_manifold": q.boundary.closed_manifold(),
+        "boundary_quads": q.boundary.quads.len(),
+    })
+}
+
+fn finite(x: f64) -> Value {
+    if x.is_finite() { json!(x) } else { Value::Null }
+}
+
+fn min_scaled_jacobian(hex: &HexMesh) -> f64 {
+    hex_quality(hex)
+        .scaled_jacobian
+        .into_iter()
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn smoothing_json(s: &Smoothing, diagonal: f64) -> Value {
+    json!({
+        "sweeps": s.sweeps,
+        "accepted_steps": s.accepted_steps,
+        "interior_vertices": s.interior_vertices,
+        "sliding_vertices": s.sliding_vertices,
+        "fixed_vertices": s.fixed_vertices,
+        "max_sliding_distance_rel": finite(s.max_sliding_distance / diagonal),
+    })
+}
+
+/// One candidate: the mesh, its worst scaled Jacobian and what was done.
+struct Candidate {
+    hex: HexMesh,
+    min: f64,
+    padding: Value,
+    smoothing: Value,
+}
+
+fn candidate(
+    raw: &HexMesh,
+    padded: bool,
+    surface: &Surface,
+    diagonal: f64,
+    options: &ImproveOptions,
+    cancelled: &dyn Fn() -> Result<(), StageError>,
+) -> Result<Candidate, StageError> {
+    let (mut hex, padding) = if padded {
+        let p = pad(raw, options.depth, options.smoothing.floor);
+        let info = json!({
+            "new_hexes": p.boundary_quads,
+            "new_vertices": p.new_vertices,
+            "shortened_moves": p.shortened_moves,
+        });
+        (p.hex, info)
+    } else {
+        (raw.clone(), Value::Null)
+    };
+    cancelled()?;
+    let smoothing = if options.smooth {
+        let s = smooth(&mut hex, Some(surface), &options.smoothing, cancelled)?;
+        smoothing_json(&s, diagonal)
+    } else {
+        Value::Null
+    };
+    Ok(Candidate {
+        min: min_scaled_jacobian(&hex),
+        hex,
+        padding,
+        smoothing,
+    })
+}
+
+/// Pads and smooths `raw` against the input of `state` (see the module
+/// comment for when it pads); the final mesh and the `improve_hex` section.
+pub fn improve(
+    state: &PipelineState,
+    raw: &HexMesh,
+    options: &ImproveOptions,
+    cancelled: &(dyn Fn() -> Result<(), StageError> + Sync),
+) -> Result<(HexMesh, Value), StageError> {
+    let input = state.mesh.mesh();
+    let start = Instant::now();
+    let raw_quality = quality_report(raw, input);
+    let mut t_report = start.elapsed().as_secs_f64();
+    cancelled()?;
+    let surface = Surface::of_input(input, options.feature_angle_deg);
+    let diagonal = raw_quality.diagonal;
+
+    let start = Instant::now();
+    let build = |padded: bool| candidate(raw, padded, &surface, diagonal, options, cancelled);
+    // The first candidate, and the padded one when it competes with it.
+    // Smoothing never lowers the minimum: from a raw minimum at the target
+    // the unpadded result reaches it too and the layer is never tried.
+    // Otherwise both may be needed, so they are built side by side (two threads).
+    let (first, second) = match options.pad {
+        PadMode::Never => (build(false)?, None),
+        PadMode::Always => (build(true)?, None),
+        PadMode::WhereItHelps if raw_quality.scaled_jacobian.min >= options.smoothing.target => {
+            (build(false)?, None)
+        }
+        PadMode::WhereItHelps => {
+            let (a, b) = std::thread::scope(|scope| {
+                let other = scope.spawn(|| build(true));
+                let a = build(false);
+                let b = other.join().unwrap_or_else(|_| {
+                    Err(StageError::Failed("padding and smoothing panicked".into()))
+                });
+                (a, b)
+            });
+            let (a, b) = (a?, b?);
+            // Kept only where it helps: the unpadded result missed the target.
+            let compete = a.min < options.smoothing.target;
+            (a, compete.then_some(b))
+        }
+    };
+    let mut tried = serde_json::Map::new();
+    for c in std::iter::once(&first).chain(second.as_ref()) {
+        let key = if c.padding.is_null() {
+            "unpadded_min_scaled_jacobian"
+        } else {
+            "padded_min_scaled_jacobian"
+        };
+        tried.insert(key.into(), finite(c.min));
+    }
+    let best = match second {
+        Some(b) if b.min > first.min => b,
+        _ => first,
+    };
+    let t_improve = start.elapsed().as_secs_f64();
+    cancelled()?;
+
+    let start = Instant::now();
+    let final_quality = quality_report(&best.hex, input);
+    t_report += start.elapsed().as_secs_f64();
+    let section = json!({
+        "enabled": true,
+        "padded": !best.padding.is_null(),
+        "smoothed": options.smooth,
+        "raw": figures(&raw_quality),
+        "final": figures(&final_quality),
+        "candidates": tried,
+        "padding": best.padding,
+        "smoothing": best.smoothing,
+        "parameters": {
+            "pad": match options.pad {
+                PadMode::Never => "false",
+                PadMode::WhereItHelps => "true",
+                PadMode::Always => "always",
+            },
+            "depth": options.depth,
+            "iterations": options.smoothing.iterations,
+            "floor": options.smoothing.floor,
+            "target": options.smoothing.target,
+            "feature_angle": options.feature_angle_deg,
+        },
+        "histogram": histogram_json(&final_quality.quality),
+        "time_s": {"padding_and_smoothing": t_improve, "quality_report": t_report},
+    });
+    Ok((best.hex, section))
+}
+
+/// The built-in `improve_hex` stage. Parameters: `enabled` (default true;
+/// false passes the extracted mesh through and reports it), `pad` (true:
+/// where it helps; always; false), `smooth` (true), `iterations` (40 sweeps,
+/// the first 8 over the whole mesh), `depth` (0.3 boundary edge lengths),
+/// `floor` (0.1), `feature_angle` (35 degrees).
+pub struct PadAndSmooth;
+
+impl Stage for PadAndSmooth {
+    fn info(&self) -> StageInfo {
+        StageInfo {
+            kind: StageKind::ImproveHex,
+            name: "pad-and-smooth".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            origin: Origin::Builtin,
+        }
+    }
+
+    fn run(
+        &self,
+        state: &PipelineState,
+        params: &Params,
+        ctx: &mut RunContext,
+    ) -> Result<PipelineState, StageError> {
+        let options = ImproveOptions::from_params(params)?;
+        let enabled = params.bool("enabled", true)?;
+        let raw = state.hex.clone().ok_or_else(|| {
+            StageError::Precondition(
+                "stage improve_hex needs a hex mesh: run ExtractHex first".into(),
+            )
+        })?;
+        let mut next = state.clone();
+        if !enabled {
+            let q = figures(&quality_report(&raw, state.mesh.mesh()));
+            next.report.insert(
+                "improve_hex".into(),
+                json!({"enabled": false, "raw": q.clone(), "final": q}),
+            );
+            return Ok(next);
+        }
+        ctx.progress(Some(0.0), "padding and smoothing the hex mesh");
+        let flag = ctx.cancel_flag();
+        let cancelled = || {
+            if flag.load(std::sync::atomic::Ordering::Relaxed) {
+                Err(StageError::Cancelled)
+            } else {
+                Ok(())
+            }
+        };
+        let (hex, section) = improve(state, &raw, &options, &cancelled)?;
+        ctx.progress(
+            Some(1.0),
+            format!(
+                "{} hexes, min scaled Jacobian {}",
+                hex.hexes.len(),
+                section["final"]["min_scaled_jacobian"]
+            ),
+        );
+        next.hex = Some(Arc::new(hex));
+        next.report.insert("improve_hex".into(), section);
+        Ok(next)
+    }
+}

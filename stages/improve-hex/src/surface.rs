@@ -1,0 +1,148 @@
+//! The input boundary the smoothing keeps boundary vertices on (Sec. 10):
+//! its triangles, for the closest-point projection of sliding vertices, and
+//! its creases (edges whose two triangles meet at more than the feature
+//! angle), near which a vertex stays fixed so sharp edges and corners of the
+//! input stay sharp in the hex mesh.
+//!
+//! Creases come from the input, not from the hex boundary: a raw hex mesh
+//! turns sharply where a polycube edge lies on a smooth part of the input,
+//! exactly the places smoothing must be free to straighten.
+
+use std::collections::HashMap;
+
+use polycube_hexex::hausdorff::{Triangle, TriangleBvh, closest_point_on_triangle};
+use polycube_mesh::{TetMesh, Vec3};
+
+/// Default feature angle in degrees: input edges sharper than this are creases.
+pub const DEFAULT_FEATURE_ANGLE: f64 = 35.0;
+
+/// The input boundary: triangles and creases.
+#[derive(Debug, Clone, Default)]
+pub struct Surface {
+    /// Boundary triangles.
+    pub triangles: Vec<Triangle>,
+    /// Crease segments, each as a degenerate triangle `[a, b, b]` so the
+    /// triangle hierarchy finds the nearest one.
+    pub creases: Vec<Triangle>,
+}
+
+impl Surface {
+    /// The boundary of `mesh`, with creases at `feature_angle_deg`.
+    pub fn of_input(mesh: &TetMesh, feature_angle_deg: f64) -> Surface {
+        let triangles: Vec<[usize; 3]> = mesh.conn().boundary.iter().map(|b| b.vertices).collect();
+        Surface::from_indexed(mesh.positions(), &triangles, feature_angle_deg)
+    }
+
+    /// A surface from indexed triangles (consistently oriented).
+    pub fn from_indexed(
+        positions: &[Vec3],
+        triangles: &[[usize; 3]],
+        feature_angle_deg: f64,
+    ) -> Surface {
+        let normal = |t: &[usize; 3]| {
+            let [a, b, c] = t.map(|v| positions[v]);
+            let n = (b - a).cross(&(c - a));
+            let len = n.norm();
+            if len > 0.0 { n / len } else { n }
+        };
+        let mut by_edge: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
+        for (i, t) in triangles.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                by_edge.entry((a.min(b), a.max(b))).or_default().push(i);
+            }
+        }
+        let cos_limit = feature_angle_deg.to_radians().cos();
+        let mut creases = Vec::new();
+        for (&(a, b), ts) in &by_edge {
+            // An edge not in exactly two triangles is a crease of its own kind.
+            let sharp = ts.len() != 2
+                || normal(&triangles[ts[0]]).dot(&normal(&triangles[ts[1]])) < cos_limit;
+            if sharp {
+                creases.push([positions[a], positions[b], positions[b]]);
+            }
+        }
+        // Deterministic order, whatever the hash map's.
+        creases.sort_by(|x, y| {
+            let key = |t: &Triangle| [t[0].x, t[0].y, t[0].z, t[1].x, t[1].y, t[1].z];
+            key(x)
+                .iter()
+                .zip(key(y).iter())
+                .map(|(a, b)| a.total_cmp(b))
+                .find(|o| o.is_ne())
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        Surface {
+            triangles: triangles.iter().map(|t| t.map(|v| positions[v])).collect(),
+            creases,
+        }
+    }
+}
+
+/// Nearest-point queries on a [`Surface`].
+pub struct SurfaceQuery<'a> {
+    surface: &'a Surface,
+    triangles: TriangleBvh<'a>,
+    creases: TriangleBvh<'a>,
+}
+
+impl<'a> SurfaceQuery<'a> {
+    /// Builds the hierarchies.
+    pub fn new(surface: &'a Surface) -> Self {
+        SurfaceQuery {
+            surface,
+            triangles: TriangleBvh::new(&surface.triangles),
+            creases: TriangleBvh::new(&surface.creases),
+        }
+    }
+
+    /// The closest point of the surface to `x` and the unit normal of its
+    /// triangle; `hint` as for [`TriangleBvh::distance`].
+    pub fn project(&self, x: &Vec3, hint: &mut usize) -> (Vec3, Vec3) {
+        if self.surface.triangles.is_empty() {
+            return (*x, Vec3::zeros());
+        }
+        self.triangles.distance(x, hint);
+        let t = &self.surface.triangles[*hint];
+        let n = (t[1] - t[0]).cross(&(t[2] - t[0]));
+        let len = n.norm();
+        let n = if len > 0.0 { n / len } else { Vec3::zeros() };
+        (closest_point_on_triangle(x, t), n)
+    }
+
+    /// The distance from `x` to the surface.
+    pub fn distance(&self, x: &Vec3, hint: &mut usize) -> f64 {
+        self.triangles.distance(x, hint)
+    }
+
+    /// The distance from `x` to the nearest crease (infinite without creases).
+    pub fn crease_distance(&self, x: &Vec3, hint: &mut usize) -> f64 {
+        self.creases.distance(x, hint)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cube_surface_has_its_twelve_edges_as_creases_and_no_diagonals() {
+        let hex = crate::test_meshes::grid([1, 1, 1], 2.0);
+        let quads = polycube_hexex::hex_boundary(&hex).quads;
+        let triangles: Vec<[usize; 3]> = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        let s = Surface::from_indexed(&hex.positions, &triangles, DEFAULT_FEATURE_ANGLE);
+        assert_eq!(s.triangles.len(), 12);
+        assert_eq!(s.creases.len(), 12);
+        let q = SurfaceQuery::new(&s);
+        let mut hint = 0;
+        // The centre of a face is one unit from the nearest edge; a point on an edge is on a crease.
+        assert!((q.crease_distance(&Vec3::new(1.0, 1.0, 2.0), &mut hint) - 1.0).abs() < 1e-12);
+        assert!(q.crease_distance(&Vec3::new(0.7, 0.0, 0.0), &mut hint) < 1e-12);
+        let (p, n) = q.project(&Vec3::new(1.2, 0.9, 2.5), &mut hint);
+        assert!((p - Vec3::new(1.2, 0.9, 2.0)).norm() < 1e-12);
+        assert!((n.z.abs() - 1.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,141 @@
+//! The `improve_hex` stage in the pipeline (issue 6 item 6): on the sphere,
+//! whose raw hex mesh has hexes squeezed flat where polycube edges lie on the
+//! smooth surface, every stage runs through `run_stage` with the built-in
+//! registry; the final mesh is all positive, its boundary on the input
+//! surface, the `hex` section keeps the raw numbers, a second run starts from
+//! the extracted mesh again, and `enabled = false` passes it through.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use polycube_improve_hex::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
+use polycube_pipeline::{
+    Params, PipelineState, Progress, RunContext, StageCache, StageError, StageKind, run_stage,
+};
+
+fn model(name: &str) -> Option<PathBuf> {
+    let path = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/models"
+    ))
+    .join(format!("{name}.mesh"));
+    if path.exists() {
+        Some(path)
+    } else {
+        eprintln!("skipping: {} is missing", path.display());
+        None
+    }
+}
+
+fn run(
+    kind: StageKind,
+    state: &PipelineState,
+    params: &Params,
+) -> Result<PipelineState, StageError> {
+    let registry = polycube_engine::builtin_registry();
+    let stage = registry.get(kind, "").expect("a built-in default");
+    let cancelled = AtomicBool::new(false);
+    let sink = |_: Progress| {};
+    let mut cache: StageCache = None;
+    run_stage(
+        stage.as_ref(),
+        state,
+        params,
+        &mut RunContext::new(&cancelled, &sink, &mut cache),
+    )
+}
+
+fn f(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+#[test]
+fn the_sphere_ends_all_positive_with_its_boundary_on_the_input() {
+    let Some(path) = model("sphere") else { return };
+    let raw = polycube_mesh::io::read_path(&path).unwrap();
+    let mesh = Arc::new(polycube_mesh::PreparedMesh::prepare(&raw).unwrap());
+    let mut state = PipelineState::new(mesh.clone());
+    for kind in StageKind::ALL
+        .into_iter()
+        .filter(|k| *k < StageKind::ImproveHex)
+    {
+        state = run(kind, &state, &Params::default()).unwrap();
+    }
+    let extracted = state.hex.clone().unwrap();
+    let hex_section = state.report["hex"].clone();
+
+    let improved = run(StageKind::ImproveHex, &state, &Params::default()).unwrap();
+    let s = &improved.report["improve_hex"];
+    println!("sphere improve_hex: raw {} final {}", s["raw"], s["final"]);
+    assert_eq!(
+        improved.report["hex"], hex_section,
+        "the hex section keeps the raw numbers"
+    );
+    assert_eq!(
+        f(&s["raw"]["min_scaled_jacobian"]),
+        f(&hex_section["min_scaled_jacobian"])
+    );
+    let final_min = f(&s["final"]["min_scaled_jacobian"]);
+    assert!(final_min > 0.0, "final min scaled Jacobian {final_min}");
+    assert_eq!(f(&s["final"]["negative_scaled_jacobian"]), 0.0);
+    assert_eq!(s["final"]["closed_manifold"], true);
+    let hex = improved.hex.clone().unwrap();
+    assert!(Arc::ptr_eq(improved.raw_hex.as_ref().unwrap(), &extracted));
+    let quads = s["raw"]["boundary_quads"].as_u64().unwrap() as usize;
+    if s["padded"] == true {
+        assert_eq!(hex.hexes.len(), extracted.hexes.len() + quads);
+    } else {
+        assert_eq!(hex.hexes.len(), extracted.hexes.len());
+    }
+    // Boundary vertices on the input surface: sliding ones to 1e-9 of the
+    // diagonal, so no farther than the extracted boundary was.
+    let surface = Surface::of_input(mesh.mesh(), DEFAULT_FEATURE_ANGLE);
+    let query = SurfaceQuery::new(&surface);
+    let worst = |h: &polycube_mesh::HexMesh| {
+        let mut hint = 0;
+        polycube_hexex::hex_boundary(h)
+            .quads
+            .iter()
+            .flatten()
+            .map(|&v| query.distance(&h.positions[v], &mut hint))
+            .fold(0.0, f64::max)
+    };
+    assert!(
+        worst(&hex) <= worst(&extracted) + 1e-9,
+        "{} vs {}",
+        worst(&hex),
+        worst(&extracted)
+    );
+    let slid = f(&s["smoothing"]["max_sliding_distance_rel"]);
+    assert!(slid < 1e-9, "{slid}");
+
+    // Running it again starts from the extracted mesh, not the padded one.
+    let again = run(StageKind::ImproveHex, &improved, &Params::default()).unwrap();
+    assert_eq!(again.hex.as_ref().unwrap().hexes.len(), hex.hexes.len());
+    assert!(Arc::ptr_eq(again.raw_hex.as_ref().unwrap(), &extracted));
+
+    // Switched off: the extracted mesh passes through, reported on both sides.
+    let off = Params::from_pairs([("enabled", "false")]);
+    let passed = run(StageKind::ImproveHex, &improved, &off).unwrap();
+    assert!(Arc::ptr_eq(passed.hex.as_ref().unwrap(), &extracted));
+    let p = &passed.report["improve_hex"];
+    assert_eq!(p["enabled"], false);
+    assert_eq!(p["raw"], p["final"]);
+
+    // Bad parameters are refused and leave the state as it was.
+    for bad in [
+        ("pad", "sometimes"),
+        ("depth", "1.5"),
+        ("smoothing", "true"),
+    ] {
+        let err = run(StageKind::ImproveHex, &improved, &Params::from_pairs([bad])).unwrap_err();
+        assert!(
+            matches!(err, StageError::InvalidParameter(_)),
+            "{bad:?}: {err}"
+        );
+    }
+    // Re-running extraction drops the improved mesh with the raw one.
+    let re = run(StageKind::ExtractHex, &improved, &Params::default()).unwrap();
+    assert!(re.raw_hex.is_none() && !re.report.contains_key("improve_hex"));
+}
