@@ -1,7 +1,7 @@
 //! File to hex mesh on the 50K-tet bench models (issue 6: under 60 s each):
 //! reading, the Sec. 3 preparation and every stage with its default
 //! implementation, one line per model with per-stage seconds and the figures
-//! that judge the result.
+//! that judge the result, raw and after `improve_hex`.
 //!
 //! `cargo bench -p polycube-engine --bench pipeline -- [MODEL...]` (names
 //! like `rocker-50k` or paths; default: every model in shared/models/bench).
@@ -57,9 +57,20 @@ fn main() {
         print!(" {:>8.8}", n);
     }
     println!(
-        " {:>7} | {:>4} {:>4} {:>4} {:>5} {:>6} {:>6} {:>6}",
-        "total", "pat", "cor", "Apat", "invA", "hexes", "closed", "minSJ"
+        " {:>7} | {:>4} {:>4} {:>4} {:>5} {:>6} {:>6} {:>6} | {:>6} {:>6} {:>6}",
+        "total",
+        "pat",
+        "cor",
+        "Apat",
+        "invA",
+        "hexes",
+        "closed",
+        "minSJ",
+        "hexes",
+        "closed",
+        "minSJ"
     );
+    println!("(left of the last bar: the raw hex mesh; right of it: after improve_hex)");
     for path in &models {
         run_model(path, &registry, &stage_names, limit);
     }
@@ -132,8 +143,9 @@ fn run_model(path: &Path, registry: &polycube_pipeline::Registry, stages: &[&str
     let _ = watchdog.join();
     let r = &state.report;
     let num = |v: &serde_json::Value| v.as_f64().map_or("-".into(), |x| format!("{x}"));
+    let three = |v: &serde_json::Value| v.as_f64().map_or("-".into(), |x| format!("{x:.3}"));
     println!(
-        " {:>7.2} | {:>4} {:>4} {:>4} {:>5} {:>6} {:>6} {:>6}",
+        " {:>7.2} | {:>4} {:>4} {:>4} {:>5} {:>6} {:>6} {:>6} | {:>6} {:>6} {:>6}",
         total.elapsed().as_secs_f64(),
         num(&r["labeling"]["patches"]),
         num(&r["labeling"]["corners"]),
@@ -141,9 +153,10 @@ fn run_model(path: &Path, registry: &polycube_pipeline::Registry, stages: &[&str
         num(&r["repair"]["inverted_after"]),
         num(&r["hex"]["hexes"]),
         r["hex"]["closed_manifold"],
-        r["hex"]["scaled_jacobian"]["min"]
-            .as_f64()
-            .map_or("-".into(), |x| format!("{x:.3}")),
+        three(&r["hex"]["scaled_jacobian"]["min"]),
+        num(&r["improve_hex"]["final"]["hexes"]),
+        r["improve_hex"]["final"]["closed_manifold"],
+        three(&r["improve_hex"]["final"]["min_scaled_jacobian"]),
     );
     if let Some(f) = failure {
         println!("    {name}: {f}");
