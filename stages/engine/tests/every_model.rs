@@ -150,7 +150,9 @@ fn check_model(model: &str) {
         failures.push(format!("{unresolved} unresolved cubes"));
     }
     // improve_hex (issue 6 item 6): raw and final side by side; final all positive.
-    if report.get("improve_hex").is_some() {
+    if report.get("improve_hex").is_none() {
+        failures.push("no improve_hex section".into());
+    } else {
         let side = |s: &str, k: &str| figure("improve_hex", &[s, k]);
         println!(
             "{model:<13} improve_hex: hexes {} -> {}, min SJ {:.3} -> {:.3}, negative {:.5} -> {:.5}",
@@ -163,6 +165,12 @@ fn check_model(model: &str) {
         );
         if side("final", "min_scaled_jacobian") <= 0.0 {
             failures.push("improve_hex left a hex with scaled Jacobian <= 0".into());
+        }
+        if side("final", "min_scaled_jacobian") < side("raw", "min_scaled_jacobian") {
+            failures.push("improve_hex lowered the minimum scaled Jacobian".into());
+        }
+        if report["improve_hex"]["final"]["closed_manifold"] != true {
+            failures.push("the improved hex mesh is not a closed manifold".into());
         }
     }
     assert!(failures.is_empty(), "{model}: {}", failures.join("; "));

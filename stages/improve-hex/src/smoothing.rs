@@ -6,9 +6,10 @@
 //! finite differences of the exact gradient, gradient descent where it is not
 //! positive definite), with a backtracking line search. A step is accepted
 //! only if it lowers the energy and no incident hex ends below the smaller of
-//! its old scaled Jacobian and `floor`: hexes above the floor stay above it,
-//! hexes below it only improve, so the minimum never drops and the count of
-//! bad hexes never grows. The regularization eps of the barrier follows the
+//! its old scaled Jacobian and the floor (the larger of `floor` and the
+//! starting minimum): hexes above the floor stay above it, hexes below it
+//! only improve, so the minimum never drops and the count of bad hexes never
+//! grows. The regularization eps of the barrier follows the
 //! worst frame (Garanzha et al. 2021): positive while some frame is not, so
 //! inverted hexes have a finite energy that decreases towards valid ones, and
 //! zero once all are valid, a true barrier.
@@ -40,7 +41,8 @@ pub const CREASE_GAP: f64 = 0.2;
 pub struct SmoothOptions {
     /// Most sweeps over the active vertices.
     pub iterations: usize,
-    /// Scaled Jacobian no hex above it may fall below.
+    /// Scaled Jacobian no hex above it may fall below (raised to the
+    /// starting minimum when that is higher).
     pub floor: f64,
     /// Sweeps over every active vertex; later sweeps only visit the vertices
     /// of hexes below `target` and their neighbours, so the cost follows the
@@ -230,6 +232,10 @@ pub fn smooth(
         min_scaled_jacobian: [min_of(&sj), f64::NAN],
         ..Smoothing::default()
     };
+    // Raised to the starting minimum, so the worst hex never gets worse: a
+    // user who asks for an improvement must not lose on the figure that
+    // judges a mesh.
+    let floor = options.floor.max(out.min_scaled_jacobian[0]);
     let n = hex.positions.len();
     let mut active: Vec<bool> = roles
         .iter()
@@ -325,7 +331,7 @@ pub fn smooth(
                     around
                         .iter()
                         .zip(s)
-                        .all(|(&(hh, _), &q)| q >= sj[hh].min(options.floor))
+                        .all(|(&(hh, _), &q)| q >= sj[hh].min(floor))
                 });
                 if ok {
                     for (&(hh, _), q) in around.iter().zip(new_sj.expect("ok")) {
