@@ -77,9 +77,44 @@ pub fn artifact_file(
                 ))
             })?;
             let positions: Vec<[f64; 3]> = hex.positions.iter().map(|p| [p.x, p.y, p.z]).collect();
-            let out = MeshOutput::new(&positions, Cells::Hexes(&hex.hexes));
+            let mut out = MeshOutput::new(&positions, Cells::Hexes(&hex.hexes));
+            out.cell_data = hex_quality_arrays(hex, format);
             Ok((format!("{stem}.hex.{ext}"), write(&out, format)?))
         }
+    }
+}
+
+/// Per-hex quality (Verdict's scaled Jacobian, shape and stretch) as VTK
+/// arrays. Medit holds one integer per element, its reference, so there it
+/// is 1 for a hex with positive scaled Jacobian and 2 for any other, enough
+/// to select the bad ones in a Medit viewer.
+fn hex_quality_arrays(hex: &polycube_mesh::HexMesh, format: MeshFormat) -> Vec<DataArray> {
+    use polycube_mesh::quality::{hex_scaled_jacobian, hex_shape, hex_stretch};
+    let corners = |h: &[usize; 8]| h.map(|v| hex.positions[v]);
+    let jacobian: Vec<f64> = hex
+        .hexes
+        .iter()
+        .map(|h| hex_scaled_jacobian(&corners(h)))
+        .collect();
+    match format {
+        MeshFormat::Unspecified | MeshFormat::Medit => vec![DataArray::int(
+            "positive_one_else_two",
+            jacobian
+                .iter()
+                .map(|&j| if j > 0.0 { 1 } else { 2 })
+                .collect(),
+        )],
+        MeshFormat::Vtk | MeshFormat::Vtu => vec![
+            DataArray::float("scaled_jacobian", jacobian),
+            DataArray::float(
+                "shape",
+                hex.hexes.iter().map(|h| hex_shape(&corners(h))).collect(),
+            ),
+            DataArray::float(
+                "stretch",
+                hex.hexes.iter().map(|h| hex_stretch(&corners(h))).collect(),
+            ),
+        ],
     }
 }
 

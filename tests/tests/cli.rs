@@ -65,6 +65,16 @@ fn run_without_a_server_uses_a_private_daemon_and_writes_the_outputs() {
             assert_eq!(stdout.contains(&path.display().to_string()), ran);
         }
     }
+    // The hex mesh carries its per-hex quality, one value per hex.
+    if report.get("hex").is_some() {
+        let vtk = std::fs::read_to_string(out.join("hex.vtk")).expect("hex.vtk reads");
+        for array in ["scaled_jacobian", "shape", "stretch"] {
+            assert!(
+                vtk.contains(&format!("SCALARS {array} double 1")),
+                "hex.vtk lacks {array}"
+            );
+        }
+    }
     // The private daemon is gone: nothing else is listening for us, and the
     // command reports what did not run.
     if report.get("hex").is_none() {
