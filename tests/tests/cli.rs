@@ -1,10 +1,29 @@
 //! The `polycube` client: `run` with a private daemon, local `info`, the
 //! step-wise commands, exports, and the documented exit codes.
 
+use std::process::Output;
+
 use polycube_e2e::*;
 
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
+}
+
+/// `polycube run MODEL --out DIR EXTRA...` without a server; asserts it
+/// succeeds and returns its output with the report it wrote.
+fn run_model(
+    model: &std::path::Path,
+    out: &TempDir,
+    extra: &[&str],
+) -> (Output, serde_json::Value) {
+    let (model, dir) = (model.display().to_string(), out.0.display().to_string());
+    let mut args = vec!["run", model.as_str(), "--out", dir.as_str()];
+    args.extend_from_slice(extra);
+    let o = cli(&args, &[]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let report = std::fs::read_to_string(out.join("report.json")).expect("report.json is written");
+    let report = serde_json::from_str(&report).expect("report.json is JSON");
+    (o, report)
 }
 
 #[test]
@@ -13,18 +32,7 @@ fn run_without_a_server_uses_a_private_daemon_and_writes_the_outputs() {
         return;
     };
     let out = TempDir::new("run");
-    let o = cli(
-        &[
-            "run",
-            &bent.display().to_string(),
-            "--out",
-            &out.0.display().to_string(),
-        ],
-        &[],
-    );
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let (o, report) = run_model(&bent, &out, &[]);
     for key in [
         "vertices",
         "tets",
@@ -92,18 +100,7 @@ fn run_writes_the_quality_picture_of_the_improved_mesh_and_improve_hex_can_be_sw
         return;
     };
     let out = TempDir::new("run-quality");
-    let o = cli(
-        &[
-            "run",
-            &sphere.display().to_string(),
-            "--out",
-            &out.0.display().to_string(),
-        ],
-        &[],
-    );
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let (o, report) = run_model(&sphere, &out, &[]);
     let improved = &report["improve_hex"]["final"];
     assert!(
         improved["min_scaled_jacobian"].as_f64().unwrap() > 0.0,
@@ -117,20 +114,7 @@ fn run_writes_the_quality_picture_of_the_improved_mesh_and_improve_hex_can_be_sw
     assert!(text(&o.stdout).contains(&out.join("quality.svg").display().to_string()));
 
     let off = TempDir::new("run-improve-off");
-    let o = cli(
-        &[
-            "run",
-            &cube.display().to_string(),
-            "--out",
-            &off.0.display().to_string(),
-            "--param",
-            "improve_hex.enabled=false",
-        ],
-        &[],
-    );
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(off.join("report.json")).unwrap()).unwrap();
+    let (_, report) = run_model(&cube, &off, &["--param", "improve_hex.enabled=false"]);
     let section = &report["improve_hex"];
     assert_eq!(section["enabled"], false, "{report}");
     assert_eq!(section["final"], section["raw"]);

@@ -20,18 +20,8 @@ use polycube_mesh::Vec3;
 /// sum over k of `FRAME_WEIGHTS[f][k][c]` times corner k.
 pub const FRAME_WEIGHTS: [[[f64; 3]; 8]; 9] = frame_weights();
 
-/// The three neighbours of each corner in the order that makes the corner
-/// frame right-handed on a valid hex (Verdict's order; `HexMesh` numbering).
-const CORNER_NEIGHBOURS: [[usize; 3]; 8] = [
-    [1, 3, 4],
-    [2, 0, 5],
-    [3, 1, 6],
-    [0, 2, 7],
-    [7, 5, 0],
-    [4, 6, 1],
-    [5, 7, 2],
-    [6, 4, 3],
-];
+// The frames are Verdict's: the corner neighbours of the quality module.
+use polycube_mesh::quality::HEX_CORNER_NEIGHBORS as CORNER_NEIGHBOURS;
 
 const fn frame_weights() -> [[[f64; 3]; 8]; 9] {
     let mut w = [[[0.0; 3]; 8]; 9];

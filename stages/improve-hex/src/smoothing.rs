@@ -24,7 +24,7 @@
 //! negligible rests until a neighbour moves.
 
 use polycube_hexex::hex_boundary;
-use polycube_mesh::quality::hex_scaled_jacobian;
+use polycube_mesh::quality::{HEX_CORNER_NEIGHBORS, hex_scaled_jacobian};
 use polycube_mesh::{HexMesh, Vec3};
 use polycube_pipeline::StageError;
 
@@ -159,20 +159,10 @@ fn local_energy(hex: &HexMesh, around: &[(usize, usize)], x: &Vec3, eps: f64) ->
 
 /// Mean length of the hex edges at `v`.
 fn local_length(hex: &HexMesh, around: &[(usize, usize)], v: usize) -> f64 {
-    const NEIGHBOURS: [[usize; 3]; 8] = [
-        [1, 3, 4],
-        [2, 0, 5],
-        [3, 1, 6],
-        [0, 2, 7],
-        [7, 5, 0],
-        [4, 6, 1],
-        [5, 7, 2],
-        [6, 4, 3],
-    ];
     let x = hex.positions[v];
     let mut sum = 0.0;
     for &(h, k) in around {
-        for n in NEIGHBOURS[k] {
+        for n in HEX_CORNER_NEIGHBORS[k] {
             sum += (hex.positions[hex.hexes[h][n]] - x).norm();
         }
     }

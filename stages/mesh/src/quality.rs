@@ -5,7 +5,7 @@ use crate::geometry::Vec3;
 
 /// For each corner of a hex (Medit / VTK order), its three neighbours in an
 /// order that makes the corner frame right-handed on a valid hex.
-const HEX_CORNER_NEIGHBORS: [[usize; 3]; 8] = [
+pub const HEX_CORNER_NEIGHBORS: [[usize; 3]; 8] = [
     [1, 3, 4],
     [2, 0, 5],
     [3, 1, 6],

@@ -121,23 +121,10 @@ pub fn solve_field(
 mod tests {
     use super::*;
     use crate::quaternion::{IDENTITY, rotate};
-    use crate::quaternion_field::{Alignment, FieldGraph};
-    use crate::test_meshes::{cube_mesh, rotated};
+    use crate::quaternion_field::FieldGraph;
+    use crate::test_meshes::{boundary_alignments, cube_mesh, rotated};
     use nalgebra::SymmetricEigen;
-    use polycube_mesh::TetMesh;
     use polycube_pipeline::Axis;
-
-    fn alignments_of_own_normals(mesh: &TetMesh) -> Vec<Alignment> {
-        mesh.conn()
-            .boundary
-            .iter()
-            .map(|b| Alignment {
-                tet: b.tet,
-                normal: b.normal,
-                axis: Axis::closest(&b.normal),
-            })
-            .collect()
-    }
 
     #[test]
     fn agreeing_constraints_on_a_cube_give_a_constant_field() {
@@ -146,16 +133,7 @@ mod tests {
         let mesh = rotated(&cube_mesh(3), &g.into_inner());
         let graph = FieldGraph::new(&mesh, None);
         // Label every facet with the axis of the unrotated cube's normal.
-        let alignments: Vec<Alignment> = mesh
-            .conn()
-            .boundary
-            .iter()
-            .map(|b| Alignment {
-                tet: b.tet,
-                normal: b.normal,
-                axis: Axis::closest(&(g.inverse() * b.normal)),
-            })
-            .collect();
+        let alignments = boundary_alignments(&mesh, 1, |n| Axis::closest(&(g.inverse() * n)));
         let system = FieldSystem::new(&graph, &alignments, 10.0);
         let pre = FieldPreconditioner::exact(&system).unwrap();
         let start = vec![IDENTITY; mesh.tet_count()];
@@ -188,7 +166,7 @@ mod tests {
         let mesh = cube_mesh(2);
         let graph = FieldGraph::new(&mesh, None);
         // Constraints that cannot all hold: every facet to +x, plus its own axis.
-        let mut alignments = alignments_of_own_normals(&mesh);
+        let mut alignments = boundary_alignments(&mesh, 1, Axis::closest);
         alignments.truncate(alignments.len() / 2);
         for a in alignments.iter_mut().step_by(3) {
             a.axis = Axis::PosX;

@@ -2,21 +2,12 @@
 
 use crate::multigrid::*;
 use crate::quaternion_field::{Alignment, FieldGraph, FieldSystem};
-use crate::test_meshes::cube_mesh;
+use crate::test_meshes::{boundary_alignments, cube_mesh};
 use polycube_pipeline::Axis;
 
 /// Every `every`-th boundary facet aligned with its closest axis.
 fn alignments(mesh: &polycube_mesh::TetMesh, every: usize) -> Vec<Alignment> {
-    mesh.conn()
-        .boundary
-        .iter()
-        .step_by(every)
-        .map(|b| Alignment {
-            tet: b.tet,
-            normal: b.normal,
-            axis: Axis::closest(&b.normal),
-        })
-        .collect()
+    boundary_alignments(mesh, every, Axis::closest)
 }
 
 #[test]

@@ -4,7 +4,7 @@ use crate::multigrid::Multigrid;
 use crate::quaternion::{IDENTITY, rotate};
 use crate::quaternion_field::{Alignment, FieldGraph};
 use crate::sparse_cholesky::CholeskyFactor;
-use crate::test_meshes::{cube_mesh, rotated};
+use crate::test_meshes::{boundary_alignments, cube_mesh, rotated};
 use crate::unit_field::*;
 use polycube_mesh::TetMesh;
 use polycube_pipeline::Axis;
@@ -12,16 +12,7 @@ use polycube_pipeline::Axis;
 /// Constraints that cannot all hold: half the facets by their own axis,
 /// every third of those turned to +x.
 fn frustrated(mesh: &TetMesh) -> Vec<Alignment> {
-    let mut a: Vec<Alignment> = mesh
-        .conn()
-        .boundary
-        .iter()
-        .map(|b| Alignment {
-            tet: b.tet,
-            normal: b.normal,
-            axis: Axis::closest(&b.normal),
-        })
-        .collect();
+    let mut a = boundary_alignments(mesh, 1, Axis::closest);
     a.truncate(a.len() / 2);
     for x in a.iter_mut().step_by(3) {
         x.axis = Axis::PosX;
@@ -53,16 +44,7 @@ fn agreeing_constraints_give_the_constant_field_that_undoes_the_rotation() {
     let g = nalgebra::Rotation3::from_euler_angles(0.3, -0.5, 1.1);
     let mesh = rotated(&cube_mesh(3), &g.into_inner());
     let graph = FieldGraph::new(&mesh, None);
-    let alignments: Vec<Alignment> = mesh
-        .conn()
-        .boundary
-        .iter()
-        .map(|b| Alignment {
-            tet: b.tet,
-            normal: b.normal,
-            axis: Axis::closest(&(g.inverse() * b.normal)),
-        })
-        .collect();
+    let alignments = boundary_alignments(&mesh, 1, |n| Axis::closest(&(g.inverse() * n)));
     let system = FieldSystem::new(&graph, &alignments, 10.0);
     let shift = 1e-9 * system.norm_bound();
     let start = vec![IDENTITY; mesh.tet_count()];
