@@ -4,8 +4,9 @@
 //! has an implementation, and writes to DIR `labels`, `domain` and `hex` in
 //! Medit (`.mesh`) and VTK (`.vtk`) as far as their stages ran,
 //! `report.json`, and `quality.svg`, the histograms of scaled Jacobian, shape
-//! and stretch of the final hex mesh (the paper's Fig. 13). Paths written go
-//! to stdout; progress to stderr.
+//! and stretch of the final hex mesh (the paper's Fig. 13), with
+//! `quality_raw.svg` for the mesh as extracted. Paths written go to stdout;
+//! progress to stderr.
 
 use std::path::{Path, PathBuf};
 
@@ -151,6 +152,26 @@ fn quality_svg(medit: &[u8]) -> anyhow::Result<String> {
     )))
 }
 
+/// The histograms of the raw hex mesh, drawn from the counts its report
+/// section keeps (the mesh itself is replaced by the improved one); `None`
+/// when extraction has not run.
+fn raw_quality_svg(report: &serde_json::Value) -> Option<String> {
+    let histogram = &report["hex"]["histogram"];
+    let counts = |key: &str| -> Option<Vec<usize>> {
+        let bins = histogram[key].as_array()?;
+        (bins.len() == polycube_hexex::histogram::BINS).then(|| {
+            bins.iter()
+                .map(|c| c.as_u64().map(|c| c as usize))
+                .collect()
+        })?
+    };
+    Some(polycube_hexex::histogram_svg_of_counts(&[
+        counts("scaled_jacobian")?,
+        counts("shape")?,
+        counts("stretch")?,
+    ]))
+}
+
 async fn write_outputs(
     client: &mut connect::Client,
     mesh_id: &str,
@@ -163,6 +184,11 @@ async fn write_outputs(
     std::fs::write(&report_path, format!("{report:#}\n"))
         .with_context(|| format!("writing {}", report_path.display()))?;
     println!("{}", report_path.display());
+    if let Some(svg) = raw_quality_svg(&report) {
+        let path = out.join("quality_raw.svg");
+        std::fs::write(&path, svg).with_context(|| format!("writing {}", path.display()))?;
+        println!("{}", path.display());
+    }
     for (artifact, stem) in [
         (Artifact::Labels, "labels"),
         (Artifact::Domain, "domain"),

@@ -112,6 +112,18 @@ fn run_writes_the_quality_picture_of_the_improved_mesh_and_improve_hex_can_be_sw
     let title = format!("{} hexes; scaled Jacobian &lt; 0: 0 (", improved["hexes"]);
     assert!(svg.contains(&title), "{title} not in the picture");
     assert!(text(&o.stdout).contains(&out.join("quality.svg").display().to_string()));
+    // The raw mesh's picture, drawn from the report's counts: the sphere's
+    // raw mesh has hexes with negative scaled Jacobian, and it says how many.
+    let raw_svg = std::fs::read_to_string(out.join("quality_raw.svg")).unwrap();
+    let raw = &report["improve_hex"]["raw"];
+    let negative = (raw["negative_scaled_jacobian"].as_f64().unwrap()
+        * raw["hexes"].as_f64().unwrap())
+    .round();
+    let title = format!(
+        "{} hexes; scaled Jacobian &lt; 0: {negative} (",
+        report["hex"]["hexes"]
+    );
+    assert!(raw_svg.contains(&title), "{title} not in the raw picture");
 
     let off = TempDir::new("run-improve-off");
     let (_, report) = run_model(&cube, &off, &["--param", "improve_hex.enabled=false"]);

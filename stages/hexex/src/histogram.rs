@@ -43,9 +43,18 @@ pub fn histogram_json(q: &HexQuality) -> Value {
 /// An SVG picture of the three histograms over [-1, 1] (overlaid translucent
 /// step outlines, counts on a log axis), like the paper's Fig. 13.
 pub fn histogram_svg(q: &HexQuality) -> String {
-    let series = [&q.scaled_jacobian, &q.shape, &q.stretch].map(|v| histogram(v, -1.0, 1.0, BINS));
-    let n = q.scaled_jacobian.len();
-    let negative = q.scaled_jacobian.iter().filter(|&&v| v < 0.0).count();
+    histogram_svg_of_counts(
+        &[&q.scaled_jacobian, &q.shape, &q.stretch].map(|v| histogram(v, -1.0, 1.0, BINS)),
+    )
+}
+
+/// [`histogram_svg`] from the counts of scaled Jacobian, shape and stretch in
+/// [`BINS`] bins over [-1, 1], as the report's `histogram` holds them: a
+/// picture of a mesh that is no longer at hand (the raw hex mesh). Hexes
+/// with negative scaled Jacobian are exactly those in the lower half.
+pub fn histogram_svg_of_counts(series: &[Vec<usize>; 3]) -> String {
+    let n: usize = series[0].iter().sum();
+    let negative: usize = series[0].iter().take(BINS / 2).sum();
     let max_count = series.iter().flatten().copied().max().unwrap_or(0).max(1);
     let decades = (max_count as f64).log10().ceil().max(1.0);
     let (width, height) = (760.0, 400.0);
@@ -182,5 +191,16 @@ mod tests {
         assert!(svg.contains("3 hexes; scaled Jacobian &lt; 0: 1 (33.333%)"));
         // Log axis: two counts make the tallest bin, one decade is drawn.
         assert!(svg.contains(">1e1</text>") && !svg.contains(">1e2</text>"));
+        // The same picture from the counts the report keeps.
+        let json = histogram_json(&q);
+        let counts = ["scaled_jacobian", "shape", "stretch"].map(|k| {
+            json[k]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|c| c.as_u64().unwrap() as usize)
+                .collect::<Vec<_>>()
+        });
+        assert_eq!(histogram_svg_of_counts(&counts), svg);
     }
 }

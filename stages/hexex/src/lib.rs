@@ -27,7 +27,7 @@ pub mod write;
 pub use grid_points::{DEFAULT_TOLERANCE, GridPoints, find_grid_points};
 pub use hex_boundary::{HexBoundary, hex_boundary};
 pub use hex_cells::{HexCells, extract_cells};
-pub use histogram::{histogram_json, histogram_svg};
+pub use histogram::{histogram_json, histogram_svg, histogram_svg_of_counts};
 pub use quality_report::{
     HexQuality, QualityReport, Summary, hex_quality, hex_volume, quality_report,
 };
