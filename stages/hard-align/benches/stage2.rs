@@ -29,7 +29,7 @@ use std::time::Instant;
 
 use polycube_hard_align::stage::{HardAlignOptions, HardAlignResult, hard_align};
 use polycube_mesh::PreparedMesh;
-use polycube_pipeline::{Axis, PipelineState};
+use polycube_pipeline::PipelineState;
 use polycube_soft_align::successive_rounding::{
     FieldSolver, RoundingParams, SolveStats, Workspace, initial_labeling, run_rounding,
 };
@@ -110,23 +110,7 @@ fn main() {
                 continue;
             }
         };
-        let mut state = PipelineState::new(mesh.clone());
-        state.map = Some(
-            cut.chart
-                .vertex_origin
-                .iter()
-                .map(|&v| m.positions()[v])
-                .collect(),
-        );
-        state.cut = Some(Arc::new(cut));
-        state.quaternions = Some(vec![[1.0, 0.0, 0.0, 0.0]; m.tet_count()]);
-        state.labels = Some(
-            m.conn()
-                .boundary
-                .iter()
-                .map(|b| Some(Axis::closest(&b.normal)))
-                .collect(),
-        );
+        let mut state = PipelineState::closest_axis_labeled(mesh.clone(), cut);
         let mut stage1_s = None;
         if !extrinsic {
             let t = Instant::now();

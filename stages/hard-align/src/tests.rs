@@ -28,26 +28,8 @@ pub(crate) fn extrinsic_state(name: &str) -> Option<PipelineState> {
     }
     let raw = polycube_mesh::io::read_path(&path).expect("model reads");
     let mesh = Arc::new(PreparedMesh::prepare(&raw).expect("model validates"));
-    let mut state = PipelineState::new(mesh.clone());
     let cut = polycube_cut::compute_cut(mesh.mesh()).expect("cut");
-    let m = mesh.mesh();
-    state.map = Some(
-        cut.chart
-            .vertex_origin
-            .iter()
-            .map(|&v| m.positions()[v])
-            .collect(),
-    );
-    state.cut = Some(Arc::new(cut));
-    state.quaternions = Some(vec![[1.0, 0.0, 0.0, 0.0]; m.tet_count()]);
-    state.labels = Some(
-        m.conn()
-            .boundary
-            .iter()
-            .map(|b| Some(Axis::closest(&b.normal)))
-            .collect(),
-    );
-    Some(state)
+    Some(PipelineState::closest_axis_labeled(mesh, cut))
 }
 
 fn run(name: &str, cleanup: bool) -> Option<HardAlignResult> {

@@ -229,8 +229,8 @@ pub fn chord_facet_count(mesh: &TetMesh) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::raw::RawMesh;
     use crate::split::split_boundary_tets;
-    use crate::tet_mesh::tests::cube_raw;
 
     /// An `n`x`n`x`n` grid of unit cubes, each cut into the six tets of its
     /// Kuhn subdivision: many interior edges join two boundary vertices.
@@ -332,7 +332,7 @@ mod tests {
 
     #[test]
     fn the_cube_diagonal_is_split_once() {
-        let input = TetMesh::from_raw(&cube_raw()).unwrap().mesh;
+        let input = TetMesh::from_raw(&RawMesh::unit_cube()).unwrap().mesh;
         assert_eq!(chord_edge_count(&input), 1, "the main diagonal");
         let out = split_chords(split_boundary_tets(&input)).unwrap();
         assert_eq!(

@@ -39,11 +39,11 @@ pub fn boundary_dihedral_angles(mesh: &TetMesh) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tet_mesh::tests::cube_raw;
+    use crate::raw::RawMesh;
 
     #[test]
     fn cube_edges_are_right_angles_and_face_diagonals_flat() {
-        let mesh = TetMesh::from_raw(&cube_raw()).unwrap().mesh;
+        let mesh = TetMesh::from_raw(&RawMesh::unit_cube()).unwrap().mesh;
         let angles = boundary_dihedral_angles(&mesh);
         let (mut right, mut flat) = (0, 0);
         for a in angles.iter().filter(|a| !a.is_nan()) {

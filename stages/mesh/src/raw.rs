@@ -25,6 +25,27 @@ pub struct RawMesh {
 }
 
 impl RawMesh {
+    /// The unit cube as six tets around its main diagonal: the smallest
+    /// solid with every feature the pipeline handles (edges, corners, all six
+    /// axes), for examples and tests.
+    pub fn unit_cube() -> RawMesh {
+        RawMesh {
+            source: "unit cube".into(),
+            positions: (0..8)
+                .map(|i| [(i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64])
+                .collect(),
+            tets: vec![
+                [0, 1, 3, 7],
+                [0, 3, 2, 7],
+                [0, 2, 6, 7],
+                [0, 6, 4, 7],
+                [0, 4, 5, 7],
+                [0, 5, 1, 7],
+            ],
+            ..Default::default()
+        }
+    }
+
     /// The line of tetrahedron `tet`, when the reader recorded one.
     pub fn tet_line(&self, tet: usize) -> Option<SourceLine> {
         self.tet_lines.get(tet).copied()

@@ -65,11 +65,11 @@ pub fn split_boundary_tets(input: &TetMesh) -> SplitMesh {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tet_mesh::tests::cube_raw;
+    use crate::raw::RawMesh;
 
     #[test]
     fn every_tet_ends_with_at_most_one_boundary_facet() {
-        let input = TetMesh::from_raw(&cube_raw()).unwrap().mesh;
+        let input = TetMesh::from_raw(&RawMesh::unit_cube()).unwrap().mesh;
         let split = split_boundary_tets(&input);
         // Each of the six tets around the diagonal has two boundary facets.
         assert_eq!(split.split_tets, 6);

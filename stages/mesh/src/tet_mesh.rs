@@ -251,31 +251,9 @@ fn check_manifold_boundary(conn: &Connectivity, vertices: usize) -> Result<(), M
 pub(crate) mod tests {
     use super::*;
 
-    /// A unit cube split into six tets around its main diagonal.
-    pub fn cube_raw() -> RawMesh {
-        let mut positions = Vec::new();
-        for i in 0..8 {
-            positions.push([(i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64]);
-        }
-        let tets = vec![
-            [0, 1, 3, 7],
-            [0, 3, 2, 7],
-            [0, 2, 6, 7],
-            [0, 6, 4, 7],
-            [0, 4, 5, 7],
-            [0, 5, 1, 7],
-        ];
-        RawMesh {
-            source: "cube".into(),
-            positions,
-            tets,
-            ..Default::default()
-        }
-    }
-
     #[test]
     fn the_cube_validates_with_twelve_boundary_facets() {
-        let v = TetMesh::from_raw(&cube_raw()).unwrap();
+        let v = TetMesh::from_raw(&RawMesh::unit_cube()).unwrap();
         assert!(v.warnings.is_empty());
         assert_eq!(v.mesh.conn().boundary.len(), 12);
         assert!((v.mesh.volume() - 1.0).abs() < 1e-12);
@@ -283,7 +261,7 @@ pub(crate) mod tests {
 
     #[test]
     fn all_flipped_is_flipped_with_a_warning() {
-        let mut raw = cube_raw();
+        let mut raw = RawMesh::unit_cube();
         for t in &mut raw.tets {
             t.swap(0, 1);
         }
@@ -294,7 +272,7 @@ pub(crate) mod tests {
 
     #[test]
     fn mixed_orientation_is_refused() {
-        let mut raw = cube_raw();
+        let mut raw = RawMesh::unit_cube();
         raw.tets[2].swap(0, 1);
         let e = TetMesh::from_raw(&raw).unwrap_err();
         assert_eq!(
@@ -309,19 +287,19 @@ pub(crate) mod tests {
 
     #[test]
     fn degenerate_duplicate_and_repeated_are_refused() {
-        let mut raw = cube_raw();
+        let mut raw = RawMesh::unit_cube();
         raw.tets.push([0, 1, 2, 3]);
         assert!(matches!(
             TetMesh::from_raw(&raw).unwrap_err().kind,
             MeshErrorKind::DegenerateTet { tet: 6, .. }
         ));
-        let mut raw = cube_raw();
+        let mut raw = RawMesh::unit_cube();
         raw.tets.push([7, 3, 1, 0]);
         assert_eq!(
             TetMesh::from_raw(&raw).unwrap_err().kind,
             MeshErrorKind::DuplicateTet { tet: 6, first: 0 }
         );
-        let mut raw = cube_raw();
+        let mut raw = RawMesh::unit_cube();
         raw.tets[1] = [0, 3, 3, 7];
         assert_eq!(
             TetMesh::from_raw(&raw).unwrap_err().kind,
@@ -331,13 +309,13 @@ pub(crate) mod tests {
 
     #[test]
     fn nan_and_out_of_range_are_refused() {
-        let mut raw = cube_raw();
+        let mut raw = RawMesh::unit_cube();
         raw.positions[4][1] = f64::NAN;
         assert_eq!(
             TetMesh::from_raw(&raw).unwrap_err().kind,
             MeshErrorKind::NonFiniteCoordinate { vertex: 4 }
         );
-        let mut raw = cube_raw();
+        let mut raw = RawMesh::unit_cube();
         raw.tets[5][3] = 8;
         assert!(matches!(
             TetMesh::from_raw(&raw).unwrap_err().kind,

@@ -157,11 +157,11 @@ impl Topology {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tet_mesh::tests::cube_raw;
+    use crate::raw::RawMesh;
 
     #[test]
     fn a_cube_is_one_sphere() {
-        let mesh = TetMesh::from_raw(&cube_raw()).unwrap().mesh;
+        let mesh = TetMesh::from_raw(&RawMesh::unit_cube()).unwrap().mesh;
         let t = Topology::of(&mesh);
         assert_eq!(t.components(), 1);
         assert_eq!(t.boundary_components.len(), 1);

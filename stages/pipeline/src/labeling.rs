@@ -342,23 +342,14 @@ pub fn state_label_structure(state: &PipelineState) -> Option<LabelStructure> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use polycube_mesh::Vec3;
 
     /// The unit cube as six tets around its diagonal, split so each tet has
     /// at most one boundary facet.
     fn cube() -> TetMesh {
-        let positions: Vec<Vec3> = (0..8)
-            .map(|i| Vec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
-            .collect();
-        let tets = vec![
-            [0, 1, 3, 7],
-            [0, 3, 2, 7],
-            [0, 2, 6, 7],
-            [0, 6, 4, 7],
-            [0, 4, 5, 7],
-            [0, 5, 1, 7],
-        ];
-        polycube_mesh::split_boundary_tets(&TetMesh::new(positions, tets).unwrap()).mesh
+        let mesh = TetMesh::from_raw(&polycube_mesh::RawMesh::unit_cube())
+            .unwrap()
+            .mesh;
+        polycube_mesh::split_boundary_tets(&mesh).mesh
     }
 
     #[test]

@@ -58,6 +58,25 @@ impl Chart {
     pub fn vertex_count(&self) -> usize {
         self.vertex_origin.len()
     }
+
+    /// Sum of the signed volumes of the chart's tets under `map` (one
+    /// position per chart vertex): the volume of the domain when no tet is
+    /// inverted.
+    pub fn mapped_volume(&self, map: &[Vec3]) -> f64 {
+        self.tet_vertices
+            .iter()
+            .map(|c| {
+                polycube_mesh::geometry::signed_volume(
+                    &map[c[0]], &map[c[1]], &map[c[2]], &map[c[3]],
+                )
+            })
+            .sum()
+    }
+
+    /// The identity map: each chart vertex at the position of its mesh vertex.
+    pub fn identity_map(&self, positions: &[Vec3]) -> Vec<Vec3> {
+        self.vertex_origin.iter().map(|&v| positions[v]).collect()
+    }
 }
 
 /// A grid-preserving transition across a cut patch: x -> rotation x + translation.
@@ -135,6 +154,25 @@ impl PipelineState {
         state
     }
 
+    /// The extrinsic starting point of stage II, for benchmarks and tests:
+    /// after `cut`, every boundary facet labeled by the world axis closest to
+    /// its normal, an identity field and the identity map.
+    pub fn closest_axis_labeled(mesh: Arc<PreparedMesh>, cut: Cut) -> Self {
+        let mut state = PipelineState::new(mesh);
+        let m = state.mesh.mesh();
+        state.map = Some(cut.chart.identity_map(m.positions()));
+        state.quaternions = Some(vec![[1.0, 0.0, 0.0, 0.0]; m.tet_count()]);
+        state.labels = Some(
+            m.conn()
+                .boundary
+                .iter()
+                .map(|b| Some(Axis::closest(&b.normal)))
+                .collect(),
+        );
+        state.cut = Some(Arc::new(cut));
+        state
+    }
+
     /// Whether `kind` has run (and not been invalidated by re-running an earlier stage).
     pub fn has_run(&self, kind: StageKind) -> bool {
         self.history.iter().any(|(k, _)| *k == kind)
@@ -209,4 +247,61 @@ pub fn model_report(mesh: &PreparedMesh) -> Value {
         "volume": mesh.mesh().volume(),
         "warnings": mesh.warnings,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use polycube_mesh::RawMesh;
+
+    /// The unit cube with a trivial chart: every mesh vertex its own chart vertex.
+    fn cube_with_trivial_cut() -> (Arc<PreparedMesh>, Cut) {
+        let mesh = Arc::new(PreparedMesh::prepare(&RawMesh::unit_cube()).unwrap());
+        let m = mesh.mesh();
+        let cut = Cut {
+            chart: Chart {
+                tet_vertices: m.tets().to_vec(),
+                vertex_origin: (0..m.positions().len()).collect(),
+            },
+            ..Cut::default()
+        };
+        (mesh, cut)
+    }
+
+    #[test]
+    fn the_identity_map_keeps_positions_and_volume() {
+        let (mesh, cut) = cube_with_trivial_cut();
+        let map = cut.chart.identity_map(mesh.mesh().positions());
+        assert_eq!(map, mesh.mesh().positions());
+        assert!((cut.chart.mapped_volume(&map) - 1.0).abs() < 1e-12);
+        // Mirrored, every tet turns over: the volume changes sign.
+        let mirrored: Vec<Vec3> = map.iter().map(|p| Vec3::new(-p.x, p.y, p.z)).collect();
+        assert!((cut.chart.mapped_volume(&mirrored) + 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn closest_axis_labels_spread_the_cube_facets_evenly_over_the_six_axes() {
+        let (mesh, cut) = cube_with_trivial_cut();
+        let state = PipelineState::closest_axis_labeled(mesh, cut);
+        let labels = state.labels.as_ref().unwrap();
+        assert_eq!(labels.len(), state.boundary_facet_count());
+        for axis in Axis::ALL {
+            assert_eq!(
+                labels.iter().filter(|l| **l == Some(axis)).count(),
+                labels.len() / 6
+            );
+        }
+        assert_eq!(
+            state.map.as_ref().unwrap().len(),
+            state.mesh.mesh().positions().len()
+        );
+        assert!(
+            state
+                .quaternions
+                .as_ref()
+                .unwrap()
+                .iter()
+                .all(|q| *q == [1.0, 0.0, 0.0, 0.0])
+        );
+    }
 }

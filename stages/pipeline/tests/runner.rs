@@ -12,24 +12,9 @@ use polycube_pipeline::{
 
 /// A unit cube split into six tets around its main diagonal.
 fn cube_state() -> PipelineState {
-    let positions = (0..8)
-        .map(|i| [(i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64])
-        .collect();
-    let tets = vec![
-        [0, 1, 3, 7],
-        [0, 3, 2, 7],
-        [0, 2, 6, 7],
-        [0, 6, 4, 7],
-        [0, 4, 5, 7],
-        [0, 5, 1, 7],
-    ];
-    let raw = RawMesh {
-        source: "cube".into(),
-        positions,
-        tets,
-        ..Default::default()
-    };
-    PipelineState::new(Arc::new(PreparedMesh::prepare(&raw).unwrap()))
+    PipelineState::new(Arc::new(
+        PreparedMesh::prepare(&RawMesh::unit_cube()).unwrap(),
+    ))
 }
 
 /// A stage that records itself in the report, or fails when asked to.

@@ -19,7 +19,7 @@ use std::time::Instant;
 
 use polycube_mesh::PreparedMesh;
 use polycube_pipeline::{
-    Axis, Params, PipelineState, Progress, RunContext, Stage, StageCache, StageKind,
+    Params, PipelineState, Progress, RunContext, Stage, StageCache, StageKind,
 };
 
 fn main() {
@@ -93,24 +93,8 @@ fn main() {
                 continue;
             }
         };
-        let mut state = PipelineState::new(mesh.clone());
-        state.map = Some(
-            cut.chart
-                .vertex_origin
-                .iter()
-                .map(|&v| m.positions()[v])
-                .collect(),
-        );
+        let mut state = PipelineState::closest_axis_labeled(mesh.clone(), cut);
         state.map_stage = Some(StageKind::Rounding);
-        state.cut = Some(Arc::new(cut));
-        state.quaternions = Some(vec![[1.0, 0.0, 0.0, 0.0]; m.tet_count()]);
-        state.labels = Some(
-            m.conn()
-                .boundary
-                .iter()
-                .map(|b| Some(Axis::closest(&b.normal)))
-                .collect(),
-        );
         let mut cache: StageCache = None;
         let t = Instant::now();
         let aligned = match polycube_hard_align::GregsonPoisson.run(

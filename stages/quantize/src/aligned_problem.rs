@@ -143,13 +143,5 @@ pub fn domain_volume(state: &PipelineState, map: &[Vec3]) -> f64 {
     let Some(cut) = state.cut.as_deref() else {
         return 0.0;
     };
-    cut.chart
-        .tet_vertices
-        .iter()
-        .map(|c| {
-            polycube_mesh::geometry::six_signed_volume(
-                &map[c[0]], &map[c[1]], &map[c[2]], &map[c[3]],
-            ) / 6.0
-        })
-        .sum()
+    cut.chart.mapped_volume(map)
 }

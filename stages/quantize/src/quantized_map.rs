@@ -131,15 +131,7 @@ pub fn quantized_map(
         patch_areas[problem.patches.patch_of[b]] +=
             0.5 * (p[1] - p[0]).cross(&(p[2] - p[0])).norm();
     }
-    let volume = chart
-        .tet_vertices
-        .iter()
-        .map(|c| {
-            polycube_mesh::geometry::six_signed_volume(
-                &map[c[0]], &map[c[1]], &map[c[2]], &map[c[3]],
-            ) / 6.0
-        })
-        .sum();
+    let volume = chart.mapped_volume(&map);
     let inverted = inverted_tets(mesh, cut, &map);
     Ok(QuantizedMap {
         map,

@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use polycube_hard_align::stage::{HardAlignOptions, hard_align};
 use polycube_mesh::PreparedMesh;
-use polycube_pipeline::{Axis, PipelineState, StageKind};
+use polycube_pipeline::{PipelineState, StageKind};
 use polycube_repair::foldover_free::UntangleOptions;
 
 fn main() {
@@ -63,23 +63,7 @@ fn main() {
             println!("{name:<14} cut failed");
             continue;
         };
-        let mut state = PipelineState::new(mesh.clone());
-        state.map = Some(
-            cut.chart
-                .vertex_origin
-                .iter()
-                .map(|&v| m.positions()[v])
-                .collect(),
-        );
-        state.cut = Some(Arc::new(cut));
-        state.quaternions = Some(vec![[1.0, 0.0, 0.0, 0.0]; m.tet_count()]);
-        state.labels = Some(
-            m.conn()
-                .boundary
-                .iter()
-                .map(|b| Some(Axis::closest(&b.normal)))
-                .collect(),
-        );
+        let mut state = PipelineState::closest_axis_labeled(mesh.clone(), cut);
         let aligned = match hard_align(&state, &HardAlignOptions::default(), &|| Ok(())) {
             Ok(r) => r,
             Err(e) => {

@@ -7,7 +7,6 @@
 //! a `quaternion_field` stage (the identity field and map), so a whole
 //! pipeline can run on the extrinsic baseline without the stage-I solver.
 
-use polycube_mesh::Vec3;
 use polycube_pipeline::labeling::label_counts;
 use polycube_pipeline::{
     Axis, Params, PipelineState, RoundingProgress, Stage, StageError, StageKind,
@@ -105,14 +104,7 @@ pub fn extrinsic_labels(
 fn set_identity_field(state: &mut PipelineState, stage: StageKind) {
     state.quaternions = Some(vec![IDENTITY; state.mesh.mesh().tet_count()]);
     if let Some(cut) = state.cut.as_deref() {
-        let positions = state.mesh.mesh().positions();
-        let map: Vec<Vec3> = cut
-            .chart
-            .vertex_origin
-            .iter()
-            .map(|&v| positions[v])
-            .collect();
-        state.map = Some(map);
+        state.map = Some(cut.chart.identity_map(state.mesh.mesh().positions()));
         state.map_stage = Some(stage);
     }
 }
@@ -126,24 +118,9 @@ mod tests {
     use super::*;
 
     fn unit_cube() -> PipelineState {
-        let positions = (0..8)
-            .map(|i| [(i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64])
-            .collect();
-        let tets = vec![
-            [0, 1, 3, 7],
-            [0, 3, 2, 7],
-            [0, 2, 6, 7],
-            [0, 6, 4, 7],
-            [0, 4, 5, 7],
-            [0, 5, 1, 7],
-        ];
-        let raw = RawMesh {
-            source: "cube".into(),
-            positions,
-            tets,
-            ..Default::default()
-        };
-        PipelineState::new(Arc::new(PreparedMesh::prepare(&raw).unwrap()))
+        PipelineState::new(Arc::new(
+            PreparedMesh::prepare(&RawMesh::unit_cube()).unwrap(),
+        ))
     }
 
     #[test]
