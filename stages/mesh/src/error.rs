@@ -66,6 +66,40 @@ pub enum MeshErrorKind {
         components: usize,
         sizes: Vec<usize>,
     },
+    /// A surface triangle repeats a corner or has (near) zero area.
+    DegenerateTriangle { triangle: usize, relative_area: f64 },
+    /// Two surface triangles have the same three corners.
+    DuplicateTriangle { triangle: usize, first: usize },
+    /// The surface has a hole: an edge that only one triangle has.
+    OpenSurface {
+        edge: [[f64; 3]; 2],
+        triangle: usize,
+        open_edges: usize,
+    },
+    /// More than two surface triangles share an edge.
+    NonManifoldSurfaceEdge {
+        edge: [[f64; 3]; 2],
+        triangles: usize,
+    },
+    /// The surface triangles around a point fall into separate fans.
+    NonManifoldSurfaceVertex { position: [f64; 3], fans: usize },
+    /// The surface cannot be oriented (it is one-sided, like a Moebius strip).
+    NonOrientable { triangle: usize },
+    /// Two surface triangles cross each other.
+    SelfIntersection {
+        triangles: [usize; 2],
+        second_line: Option<u64>,
+    },
+    /// The surface bounds several separate solids.
+    SeveralShells {
+        shells: usize,
+        triangles: Vec<usize>,
+    },
+}
+
+/// A point as `(x, y, z)` in messages.
+fn point(p: &[f64; 3]) -> String {
+    format!("({}, {}, {})", p[0], p[1], p[2])
 }
 
 /// A mesh error with its location. Element and vertex numbers in messages are
@@ -199,6 +233,66 @@ impl fmt::Display for MeshErrorKind {
             SeveralComponents { components, sizes } => write!(
                 f,
                 "the mesh has {components} disconnected solids (tetrahedra per solid: {sizes:?}); the pipeline meshes one solid at a time, so split the file into one file per solid"
+            ),
+            DegenerateTriangle {
+                triangle,
+                relative_area,
+            } => write!(
+                f,
+                "triangle {} has (near) zero area ({relative_area:.3e} of an equilateral triangle with its mean edge length) or repeats a corner",
+                triangle + 1
+            ),
+            DuplicateTriangle { triangle, first } => write!(
+                f,
+                "triangle {} has the same three corners as triangle {}",
+                triangle + 1,
+                first + 1
+            ),
+            OpenSurface {
+                edge,
+                triangle,
+                open_edges,
+            } => write!(
+                f,
+                "the surface is not closed: the edge from {} to {} of triangle {} has no neighbouring triangle ({open_edges} such edges in all); close the holes in the CAD model",
+                point(&edge[0]),
+                point(&edge[1]),
+                triangle + 1
+            ),
+            NonManifoldSurfaceEdge { edge, triangles } => write!(
+                f,
+                "non-manifold surface: {triangles} triangles share the edge from {} to {} (a closed surface has exactly 2)",
+                point(&edge[0]),
+                point(&edge[1])
+            ),
+            NonManifoldSurfaceVertex { position, fans } => write!(
+                f,
+                "non-manifold surface: the triangles around the point {} fall into {fans} separate fans (two parts touch there)",
+                point(position)
+            ),
+            NonOrientable { triangle } => write!(
+                f,
+                "the surface cannot be oriented: going around it turns triangle {} over (it is one-sided)",
+                triangle + 1
+            ),
+            SelfIntersection {
+                triangles,
+                second_line,
+            } => {
+                write!(
+                    f,
+                    "the surface intersects itself: triangles {} and {} cross",
+                    triangles[0] + 1,
+                    triangles[1] + 1
+                )?;
+                if let Some(l) = second_line {
+                    write!(f, " (the second on line {l})")?;
+                }
+                Ok(())
+            }
+            SeveralShells { shells, triangles } => write!(
+                f,
+                "the surface bounds {shells} separate solids (triangles per solid: {triangles:?}); the pipeline meshes one solid at a time, so split the file into one file per solid"
             ),
         }
     }

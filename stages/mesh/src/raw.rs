@@ -20,8 +20,14 @@ pub struct RawMesh {
     pub tet_lines: Vec<SourceLine>,
     /// Hexahedra, 0-based, in Medit / VTK vertex order.
     pub hexes: Vec<[usize; 8]>,
-    /// Boundary triangles listed by the file, if any (the mesh recomputes its own).
+    /// Boundary triangles listed by the file, if any (the mesh recomputes its own),
+    /// or the whole surface of a surface file (STL, OBJ, PLY, OFF).
     pub triangles: Vec<[usize; 3]>,
+    /// The reference of each triangle as the file gives it (Medit reference,
+    /// Gmsh physical tag, STL solid or OBJ group number); empty when it gives none.
+    pub triangle_refs: Vec<i64>,
+    /// The line each triangle was read from (empty when the format has no lines).
+    pub triangle_lines: Vec<SourceLine>,
 }
 
 impl RawMesh {
@@ -49,5 +55,20 @@ impl RawMesh {
     /// The line of tetrahedron `tet`, when the reader recorded one.
     pub fn tet_line(&self, tet: usize) -> Option<SourceLine> {
         self.tet_lines.get(tet).copied()
+    }
+
+    /// The line of triangle `triangle`, when the reader recorded one.
+    pub fn triangle_line(&self, triangle: usize) -> Option<SourceLine> {
+        self.triangle_lines.get(triangle).copied()
+    }
+
+    /// The reference of triangle `triangle` (0 when the file gives none).
+    pub fn triangle_ref(&self, triangle: usize) -> i64 {
+        self.triangle_refs.get(triangle).copied().unwrap_or(0)
+    }
+
+    /// Whether this is a surface to tetrahedralize: triangles and no tetrahedra.
+    pub fn is_surface(&self) -> bool {
+        self.tets.is_empty() && !self.triangles.is_empty()
     }
 }

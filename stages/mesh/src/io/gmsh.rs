@@ -2,6 +2,8 @@
 //! little to support). Binary files and 4.0 are refused.
 //!
 //! Node tags may be sparse; they are mapped to 0-based indices in file order.
+//! Triangles keep their physical surface as their reference (2.x: the first
+//! element tag; 4.1: the first physical tag of their entity in `$Entities`).
 //! Element types 4 (tet), 5 (hex) and 2 (triangle) are kept, others skipped
 //! line by line; every other section is skipped up to its `$End...` line.
 //! Element numbers in errors are Gmsh element tags, node numbers node tags.
@@ -77,6 +79,9 @@ struct Reader<'a> {
     version: Version,
     mesh: RawMesh,
     map: Option<TagMap>,
+    /// Version 4.1: the first physical tag of each surface entity, from
+    /// `$Entities`, so triangles carry their physical surface.
+    surface_physical: HashMap<i64, i64>,
 }
 
 /// Reads a Gmsh ASCII mesh.
@@ -121,9 +126,11 @@ pub(crate) fn read(file: &str, bytes: &[u8]) -> Result<RawMesh, MeshError> {
         version,
         mesh,
         map: None,
+        surface_physical: HashMap::new(),
     };
     while let Some(tok) = r.lx.next() {
         match tok.text {
+            b"$Entities" if r.version == Version::V41 => r.entities()?,
             b"$Nodes" => r.nodes(tok)?,
             b"$Elements" => r.elements(tok)?,
             t if t.first() == Some(&b'$') => skip_section(&mut r.lx, tok)?,
@@ -162,6 +169,46 @@ fn skip_section(lx: &mut Lexer, start: Tok) -> Result<(), MeshError> {
 }
 
 impl Reader<'_> {
+    /// `$Entities` (4.1): points, curves, surfaces and volumes with their
+    /// physical tags; only the surfaces' first physical tag is kept.
+    fn entities(&mut self) -> Result<(), MeshError> {
+        let lx = &mut self.lx;
+        let mut counts = [0usize; 4];
+        for c in counts.iter_mut() {
+            *c = lx.count("$Entities", 4)?;
+        }
+        let total: usize = counts.iter().sum();
+        let sec = Sec::new("$Entities", total);
+        let mut found = 0;
+        for (dim, &n) in counts.iter().enumerate() {
+            for _ in 0..n {
+                let (tag, _) = lx.int(&sec, found)?;
+                // A point has x y z, the others a bounding box.
+                let coordinates = if dim == 0 { 3 } else { 6 };
+                for _ in 0..coordinates {
+                    lx.float(&sec, found)?;
+                }
+                let (physicals, line) = lx.int(&sec, found)?;
+                let physicals = lx.check_count(line, "$Entities", physicals, 2)?;
+                for k in 0..physicals {
+                    let (p, _) = lx.int(&sec, found)?;
+                    if dim == 2 && k == 0 {
+                        self.surface_physical.insert(tag, p);
+                    }
+                }
+                if dim > 0 {
+                    let (bounding, line) = lx.int(&sec, found)?;
+                    let bounding = lx.check_count(line, "$Entities", bounding, 2)?;
+                    for _ in 0..bounding {
+                        lx.int(&sec, found)?;
+                    }
+                }
+                found += 1;
+            }
+        }
+        expect_end(lx, "$Entities")
+    }
+
     fn nodes(&mut self, start: Tok) -> Result<(), MeshError> {
         if self.map.is_some() {
             let why = "several $Nodes sections".to_string();
@@ -265,7 +312,7 @@ impl Reader<'_> {
                 Version::V2 => (n, None),
                 Version::V41 => {
                     lx.int(&sec, seen)?;
-                    lx.int(&sec, seen)?;
+                    let (entity, _) = lx.int(&sec, seen)?;
                     let (ty, _) = lx.int(&sec, seen)?;
                     let (nin, line) = lx.int(&sec, seen)?;
                     if nin < 0 || nin as u64 > (n - seen) as u64 {
@@ -274,20 +321,25 @@ impl Reader<'_> {
                         );
                         return Err(lx.err(line, MeshErrorKind::Syntax(why)));
                     }
-                    (nin as usize, Some(ty))
+                    (nin as usize, Some((ty, entity)))
                 }
             };
             for _ in 0..nin {
                 let (tag, line) = lx.int(&sec, seen)?;
-                let ty = match block_type {
-                    Some(ty) => ty,
+                let (ty, physical) = match block_type {
+                    Some((ty, entity)) => (ty, self.surface_physical.get(&entity).copied()),
                     None => {
                         let (ty, _) = lx.int(&sec, seen)?;
                         let (ntags, _) = lx.int(&sec, seen)?;
-                        for _ in 0..ntags.max(0) {
-                            lx.token(&sec, seen)?;
+                        // Version 2: the first tag is the physical entity.
+                        let mut physical = None;
+                        for k in 0..ntags.max(0) {
+                            let (t, _) = lx.int(&sec, seen)?;
+                            if k == 0 {
+                                physical = Some(t);
+                            }
                         }
-                        ty
+                        (ty, physical)
                     }
                 };
                 let (name, want) = match ty {
@@ -324,7 +376,11 @@ impl Reader<'_> {
                         .mesh
                         .hexes
                         .push([v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]]),
-                    _ => self.mesh.triangles.push([v[0], v[1], v[2]]),
+                    _ => {
+                        self.mesh.triangles.push([v[0], v[1], v[2]]);
+                        self.mesh.triangle_refs.push(physical.unwrap_or(0));
+                        self.mesh.triangle_lines.push(line);
+                    }
                 }
                 seen += 1;
             }

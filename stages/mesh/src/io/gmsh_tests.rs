@@ -27,6 +27,15 @@ fn v41_sparse_tags_and_skipped_sections() {
     assert_eq!(m.tets, vec![[0, 1, 2, 3], [1, 2, 3, 4]]);
     assert_eq!(m.tet_lines, vec![39, 40]);
     assert_eq!(m.triangles, vec![[0, 1, 2]]);
+    assert_eq!(m.triangle_refs, vec![0]);
+    // A surface entity with physical tag 7 gives its triangles reference 7.
+    let with_surface = V41.replace(
+        "$Entities\n1 0 0 1\n1 0 0 0 0\n",
+        "$Entities\n1 0 1 1\n1 0 0 0 0\n1 0 0 0 1 1 1 1 7 0\n",
+    );
+    let m = read("t.msh", with_surface.as_bytes()).unwrap();
+    assert_eq!(m.triangle_refs, vec![7]);
+    assert_eq!(m.triangle_lines, vec![38]);
 }
 
 #[test]
@@ -85,7 +94,7 @@ fn errors() {
     let (k, l) = kind(&V41.replace("\n12\n13", "\n12\n12"));
     assert!(matches!(k, MeshErrorKind::Syntax(_)), "{k:?}");
     assert_eq!(l, Some(22));
-    let (k, l) = kind(&V41.replace("1 1 1 0 0\n", "1 1 1x 0 0\n"));
+    let (k, l) = kind(&V41.replace("\n1 1 1 0 0\n2.5E-1", "\n1 1 1x 0 0\n2.5E-1"));
     assert_eq!(
         (k, l),
         (MeshErrorKind::BadNumber { token: "1x".into() }, Some(27))

@@ -9,7 +9,7 @@
 //! solution-style sections and string-valued ones such as `Identifier`.
 //! Keywords are case-sensitive, as in Medit. Binary `.meshb` is refused.
 
-use super::lexer::{Lexer, Sec, looks_like_keyword, parse_float, show};
+use super::lexer::{Lexer, Sec, looks_like_keyword, parse_float, parse_int, show};
 use crate::{MeshError, MeshErrorKind, RawMesh};
 
 /// Keywords read (or checked) rather than skipped.
@@ -134,7 +134,8 @@ pub(crate) fn read(file: &str, bytes: &[u8]) -> Result<RawMesh, MeshError> {
                         "triangle",
                         nv,
                         &mut mesh.triangles,
-                        None,
+                        Some(&mut mesh.triangle_lines),
+                        Some(&mut mesh.triangle_refs),
                     )?,
                     b"Tetrahedra" => read_cells(
                         &mut lx,
@@ -143,6 +144,7 @@ pub(crate) fn read(file: &str, bytes: &[u8]) -> Result<RawMesh, MeshError> {
                         nv,
                         &mut mesh.tets,
                         Some(&mut mesh.tet_lines),
+                        None,
                     )?,
                     _ => read_cells(
                         &mut lx,
@@ -150,6 +152,7 @@ pub(crate) fn read(file: &str, bytes: &[u8]) -> Result<RawMesh, MeshError> {
                         "hexahedron",
                         nv,
                         &mut mesh.hexes,
+                        None,
                         None,
                     )?,
                 }
@@ -194,14 +197,19 @@ fn read_vertices(lx: &mut Lexer, dim: usize, out: &mut Vec<[f64; 3]>) -> Result<
     Ok(())
 }
 
-/// The reference column is ignored, but it must be there and be a number, or
-/// the columns are misaligned and later errors would be baffling.
+/// The reference column: it must be there and be a number, or the columns
+/// are misaligned and later errors would be baffling. Returns it as an
+/// integer (0 when written as a non-integral number, which some writers do
+/// for vertices).
 #[inline]
-fn reference(lx: &mut Lexer, sec: &Sec, found: usize) -> Result<(), MeshError> {
+fn reference(lx: &mut Lexer, sec: &Sec, found: usize) -> Result<i64, MeshError> {
     let tok = lx.token(sec, found)?;
+    if let Some(v) = parse_int(tok.text) {
+        return Ok(v);
+    }
     match tok.text[0] {
-        b'0'..=b'9' | b'-' | b'+' | b'.' => Ok(()),
-        _ if parse_float(tok.text).is_some() => Ok(()),
+        b'0'..=b'9' | b'-' | b'+' | b'.' => Ok(0),
+        _ if parse_float(tok.text).is_some() => Ok(0),
         _ => Err(lx.not_a_number(tok, sec, found)),
     }
 }
@@ -215,6 +223,7 @@ fn read_cells<const N: usize>(
     nv: Option<usize>,
     out: &mut Vec<[usize; N]>,
     mut lines: Option<&mut Vec<u64>>,
+    mut refs: Option<&mut Vec<i64>>,
 ) -> Result<(), MeshError> {
     let n = lx.count(section, N + 1)?;
     let sec = Sec::new(section, n);
@@ -241,7 +250,10 @@ fn read_cells<const N: usize>(
             }
             *c = (v - 1) as usize;
         }
-        reference(lx, &sec, i)?;
+        let r = reference(lx, &sec, i)?;
+        if let Some(refs) = refs.as_deref_mut() {
+            refs.push(r);
+        }
         out.push(cell);
         if let Some(l) = lines.as_deref_mut() {
             l.push(first_line);
@@ -325,6 +337,8 @@ mod tests {
         assert_eq!(m.positions[1], [1.0, 0.0, 0.0]);
         assert_eq!(m.positions[3], [0.0, 0.0, 0.25]);
         assert_eq!(m.triangles, vec![[0, 1, 2]]);
+        assert_eq!(m.triangle_refs, vec![5]);
+        assert_eq!(m.triangle_lines, vec![26]);
         assert_eq!(m.tets, vec![[0, 1, 2, 3]]);
         assert_eq!(m.tet_lines, vec![28]);
         assert_eq!(m.source, "t.mesh");

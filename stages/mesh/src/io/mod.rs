@@ -12,7 +12,13 @@
 //! | VTK legacy | `.vtk` | `UNSTRUCTURED_GRID`, ASCII and BINARY, classic and 5.1 cell layouts |
 //! | VTK XML | `.vtu` | `UnstructuredGrid`, ascii and inline base64 binary; appended or compressed data refused |
 //! | Gmsh | `.msh` | ASCII 4.1 and 2.x; binary and 4.0 refused |
+//! | STL | `.stl` | ASCII and binary surfaces; vertices welded; solid k gives reference k |
+//! | Wavefront | `.obj` | `v` and `f` (polygons as fans); group k gives reference k |
+//! | PLY | `.ply` | ASCII and binary surfaces (`vertex` x y z, `face` vertex_indices) |
+//! | OFF | `.off` | `OFF`, `COFF`, `NOFF`, `CNOFF` surfaces |
 //!
+//! A surface file gives a [`RawMesh`] with triangles and no tetrahedra
+//! ([`RawMesh::is_surface`]); [`crate::SurfaceMesh::from_raw`] validates it.
 //! Cells other than tetrahedra, hexahedra and triangles are skipped. Every
 //! problem is a [`MeshError`] naming the file and, for text, the 1-based line;
 //! no input makes a reader panic or allocate more than the file could describe.
@@ -26,6 +32,10 @@
 mod gmsh;
 mod lexer;
 mod medit;
+mod obj;
+mod off;
+mod ply;
+mod stl;
 mod vtk;
 mod vtu;
 mod write;
@@ -49,6 +59,14 @@ pub enum Format {
     Vtu,
     /// Gmsh `.msh`.
     Gmsh,
+    /// STL `.stl`, ASCII or binary (a surface).
+    Stl,
+    /// Wavefront `.obj` (a surface).
+    Obj,
+    /// PLY `.ply`, ASCII or binary (a surface).
+    Ply,
+    /// OFF `.off` (a surface).
+    Off,
 }
 
 impl Format {
@@ -60,12 +78,18 @@ impl Format {
             "vtk" => Some(Format::Vtk),
             "vtu" => Some(Format::Vtu),
             "msh" => Some(Format::Gmsh),
+            "stl" => Some(Format::Stl),
+            "obj" => Some(Format::Obj),
+            "ply" => Some(Format::Ply),
+            "off" => Some(Format::Off),
             _ => None,
         }
     }
 
     /// The format the content announces: a VTK or Gmsh header, a `<VTKFile>`
-    /// element, or a Medit keyword (or binary Medit magic) as the first token.
+    /// element, the `ply` or `OFF` magic, a Medit keyword (or binary Medit
+    /// magic) as the first token, an STL (`solid`, or a binary STL's exact
+    /// size), or a statement only OBJ uses.
     pub fn sniff(bytes: &[u8]) -> Option<Format> {
         if vtk::sniff(bytes) {
             Some(Format::Vtk)
@@ -73,11 +97,28 @@ impl Format {
             Some(Format::Gmsh)
         } else if vtu::sniff(bytes) {
             Some(Format::Vtu)
+        } else if ply::sniff(bytes) {
+            Some(Format::Ply)
+        } else if off::sniff(bytes) {
+            Some(Format::Off)
+        } else if stl::is_binary(bytes) {
+            // Before Medit: a binary header may hold anything, its size may not.
+            Some(Format::Stl)
         } else if medit::is_meshb(bytes) || medit::sniff(bytes) {
             Some(Format::Medit)
+        } else if stl::sniff(bytes) {
+            Some(Format::Stl)
+        } else if obj::sniff(bytes) {
+            Some(Format::Obj)
         } else {
             None
         }
+    }
+
+    /// Whether files of this format hold a surface to tetrahedralize rather
+    /// than a tet mesh.
+    pub fn is_surface(self) -> bool {
+        matches!(self, Format::Stl | Format::Obj | Format::Ply | Format::Off)
     }
 }
 
@@ -101,7 +142,8 @@ pub fn read_bytes(name: &str, bytes: &[u8]) -> Result<RawMesh, MeshError> {
     match Format::sniff(bytes).or_else(|| Format::from_name(name)) {
         Some(format) => read_format(format, name, bytes),
         None => {
-            let why = "expected a Medit .mesh, VTK .vtk or .vtu, or Gmsh .msh file, \
+            let why = "expected a Medit .mesh, VTK .vtk or .vtu, or Gmsh .msh tet mesh, \
+                       or an STL, OBJ, PLY or OFF surface, \
                        but neither the content nor the file name says which"
                 .to_string();
             Err(MeshError::in_file(name, MeshErrorKind::NotAMesh(why)))
@@ -116,6 +158,10 @@ pub fn read_format(format: Format, name: &str, bytes: &[u8]) -> Result<RawMesh, 
         Format::Vtk => vtk::read(name, bytes),
         Format::Vtu => vtu::read(name, bytes),
         Format::Gmsh => gmsh::read(name, bytes),
+        Format::Stl => stl::read(name, bytes),
+        Format::Obj => obj::read(name, bytes),
+        Format::Ply => ply::read(name, bytes),
+        Format::Off => off::read(name, bytes),
     }
 }
 

@@ -128,7 +128,16 @@ fn format_from_content_then_name() {
     );
     assert_eq!(Format::sniff(b"hello"), None);
     assert_eq!(Format::from_name("a/B.MSH"), Some(Format::Gmsh));
-    assert_eq!(Format::from_name("x.obj"), None);
+    assert_eq!(Format::from_name("x.obj"), Some(Format::Obj));
+    assert_eq!(Format::from_name("x.step"), None);
+    assert_eq!(Format::sniff(b"ply\nformat ascii 1.0\n"), Some(Format::Ply));
+    assert_eq!(Format::sniff(b"OFF\n3 1 0\n"), Some(Format::Off));
+    assert_eq!(
+        Format::sniff(b"solid part\nfacet normal 0 0 1\n"),
+        Some(Format::Stl)
+    );
+    assert_eq!(Format::sniff(b"# exported\nv 0 0 0\n"), Some(Format::Obj));
+    assert!(Format::Stl.is_surface() && !Format::Medit.is_surface());
     // Content wins over a wrong extension.
     assert!(read_bytes("upload.vtk", medit).is_ok());
     let with_bom = [&b"\xef\xbb\xbf"[..], medit].concat();
@@ -138,7 +147,7 @@ fn format_from_content_then_name() {
         MeshErrorKind::Empty
     );
     assert!(matches!(
-        read_bytes("x.obj", b"v 0 0 0").unwrap_err().kind,
+        read_bytes("x.step", b"v 0 0 0").unwrap_err().kind,
         MeshErrorKind::NotAMesh(_)
     ));
     assert!(matches!(
