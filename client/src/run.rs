@@ -138,6 +138,7 @@ fn quality_svg(medit: &[u8]) -> anyhow::Result<String> {
             .map(|p| polycube_mesh::Vec3::new(p[0], p[1], p[2]))
             .collect(),
         hexes: raw.hexes,
+        boundary: Vec::new(),
     };
     if hex
         .hexes

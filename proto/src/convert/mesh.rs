@@ -2,6 +2,7 @@
 //! Decoding rebuilds the mesh through `polycube_mesh`, so connectivity and
 //! topology are recomputed rather than trusted.
 
+use polycube_mesh::hex_mesh::{BoundaryFace, NO_LABEL};
 use polycube_mesh::{HexMesh, PreparedMesh, RawMesh, SplitMesh, TetMesh, Topology};
 
 use super::check;
@@ -33,6 +34,7 @@ pub fn mesh_to_proto(mesh: &PreparedMesh) -> pb::PreparedMesh {
         split_facets: mesh.split.split_facets as u64,
         warnings: mesh.warnings.clone(),
         topology: Some(topology_summary(&mesh.topology)),
+        boundary_refs: mesh.boundary_refs.clone(),
     }
 }
 
@@ -94,6 +96,14 @@ pub fn mesh_from_proto(pb: pb::PreparedMesh) -> Result<PreparedMesh, ConversionE
         }
     }
     let topology = Topology::of(&mesh);
+    if !pb.boundary_refs.is_empty() {
+        check::length(
+            "mesh.boundary_refs",
+            pb.boundary_refs.len(),
+            mesh.conn().boundary.len(),
+            "one per boundary facet",
+        )?;
+    }
     Ok(PreparedMesh {
         name: pb.name,
         input_vertices,
@@ -108,6 +118,7 @@ pub fn mesh_from_proto(pb: pb::PreparedMesh) -> Result<PreparedMesh, ConversionE
         },
         topology,
         warnings: pb.warnings,
+        boundary_refs: pb.boundary_refs,
     })
 }
 
@@ -116,12 +127,50 @@ pub fn hex_to_proto(hex: &HexMesh) -> pb::HexMesh {
     pb::HexMesh {
         positions: check::flatten_vec3s(&hex.positions),
         hexes: check::flatten_indices(&hex.hexes),
+        boundary_faces: hex
+            .boundary
+            .iter()
+            .map(|b| 6 * b.hex as u64 + b.face as u64)
+            .collect(),
+        boundary_patches: hex.boundary.iter().map(|b| b.patch).collect(),
+        boundary_labels: hex.boundary.iter().map(|b| b.label as u32).collect(),
+        boundary_refs: hex.boundary.iter().map(|b| b.reference).collect(),
     }
 }
 
-/// Decodes a hex mesh, checking indices and coordinates.
+/// Decodes a hex mesh, checking indices, coordinates and boundary tags.
 pub fn hex_from_proto(pb: &pb::HexMesh) -> Result<HexMesh, ConversionError> {
     let positions = check::vec3s("hex.positions", &pb.positions)?;
     let hexes = check::records::<8>("hex.hexes", &pb.hexes, positions.len())?;
-    Ok(HexMesh { positions, hexes })
+    let n = pb.boundary_faces.len();
+    for (field, len) in [
+        ("hex.boundary_patches", pb.boundary_patches.len()),
+        ("hex.boundary_labels", pb.boundary_labels.len()),
+        ("hex.boundary_refs", pb.boundary_refs.len()),
+    ] {
+        check::length(field, len, n, "one per boundary face")?;
+    }
+    let faces = check::indices("hex.boundary_faces", &pb.boundary_faces, 6 * hexes.len())?;
+    let mut boundary = Vec::with_capacity(n);
+    for (i, &f) in faces.iter().enumerate() {
+        let label = pb.boundary_labels[i];
+        if label >= 6 && label != NO_LABEL as u32 {
+            return Err(ConversionError::invalid(
+                "hex.boundary_labels",
+                format!("entry {i} is {label}; labels are 0..5 or 255 (unknown)"),
+            ));
+        }
+        boundary.push(BoundaryFace {
+            hex: f / 6,
+            face: (f % 6) as u8,
+            patch: pb.boundary_patches[i],
+            label: label as u8,
+            reference: pb.boundary_refs[i],
+        });
+    }
+    Ok(HexMesh {
+        positions,
+        hexes,
+        boundary,
+    })
 }

@@ -80,10 +80,18 @@ fn full_state(mesh: Arc<PreparedMesh>) -> PipelineState {
     s.hex = Some(Arc::new(HexMesh {
         positions: (0..9).map(|i| Vec3::new(i as f64, 0.0, 1.0)).collect(),
         hexes: vec![[0, 1, 2, 3, 4, 5, 6, 7], [1, 2, 3, 4, 5, 6, 7, 8]],
+        boundary: vec![polycube_mesh::hex_mesh::BoundaryFace {
+            hex: 1,
+            face: 3,
+            patch: 2,
+            label: 4,
+            reference: -7,
+        }],
     }));
     s.raw_hex = Some(Arc::new(HexMesh {
         positions: (0..8).map(|i| Vec3::new(i as f64, 1.0, 1.0)).collect(),
         hexes: vec![[0, 1, 2, 3, 4, 5, 6, 7]],
+        boundary: Vec::new(),
     }));
     s.history
         .push((StageKind::QuaternionField, "test-field".into()));

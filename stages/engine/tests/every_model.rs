@@ -131,6 +131,22 @@ fn check_model(model: &str) {
         start.elapsed().as_secs_f64(),
     );
     let mut failures = Vec::new();
+    // Every boundary face of the final mesh names the patch it lies on, so
+    // solver formats can put loads on it.
+    if let Some(hex) = &state.hex {
+        let tags = hex.tagged_boundary();
+        let untagged = tags
+            .iter()
+            .filter(|b| b.patch == polycube_mesh::hex_mesh::NO_PATCH)
+            .count();
+        if hex.boundary.len() != tags.len() || untagged > 0 {
+            failures.push(format!(
+                "{untagged} of {} boundary faces without a patch ({} tagged)",
+                tags.len(),
+                hex.boundary.len()
+            ));
+        }
+    }
     if inverted_after != 0.0 {
         failures.push(format!("{inverted_after} tets still inverted after repair"));
     }

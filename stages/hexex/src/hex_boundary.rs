@@ -5,16 +5,7 @@
 
 use polycube_mesh::{HexMesh, union_find::UnionFind};
 
-/// The six faces of a hex in `HexMesh` order, each ordered so its normal
-/// (right-hand rule) points out of a positively oriented hex.
-pub const HEX_FACES: [[usize; 4]; 6] = [
-    [0, 3, 2, 1],
-    [4, 5, 6, 7],
-    [0, 1, 5, 4],
-    [1, 2, 6, 5],
-    [2, 3, 7, 6],
-    [3, 0, 4, 7],
-];
+pub use polycube_mesh::hex_mesh::HEX_FACES;
 
 /// The boundary of a hex mesh with what the checks found.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -163,7 +154,7 @@ mod tests {
                 [a, b, b + 1, a + 1, a + 3, b + 3, b + 2, a + 2]
             })
             .collect();
-        HexMesh { positions, hexes }
+        HexMesh::new(positions, hexes)
     }
 
     #[test]

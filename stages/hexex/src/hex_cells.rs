@@ -70,6 +70,9 @@ pub struct HexCells {
     pub centres_in_inverted_tets: usize,
     /// The longest walk, in tets crossed.
     pub longest_walk: usize,
+    /// Per hex, the tet it was built from and its cube's min corner in
+    /// that tet's chart, so later walks (to the boundary) can start there.
+    pub sightings: Vec<(u32, [i32; 3])>,
 }
 
 impl HexCells {
@@ -250,6 +253,7 @@ pub fn extract_cells(
             cancelled()?;
         }
         let mut result = Err(WalkFailure::Stuck);
+        let mut from = 0;
         for &i in list {
             result = cube_corners(
                 charts,
@@ -259,6 +263,7 @@ pub fn extract_cells(
                 sightings[i].point,
             );
             if result.is_ok() {
+                from = i;
                 break;
             }
         }
@@ -278,6 +283,9 @@ pub fn extract_cells(
             cells.collapsed_cubes += 1;
         } else if seen.insert(key) {
             hexes.push(corners);
+            cells
+                .sightings
+                .push((sightings[from].tet, sightings[from].point));
         } else {
             cells.duplicate_cubes += 1;
         }
@@ -300,6 +308,6 @@ pub fn extract_cells(
             })
         })
         .collect();
-    cells.hex = HexMesh { positions, hexes };
+    cells.hex = HexMesh::new(positions, hexes);
     Ok(cells)
 }

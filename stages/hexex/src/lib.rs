@@ -10,9 +10,12 @@
 //! Jacobian, shape and stretch, the closed-manifold checks of
 //! [`hex_boundary`], the Hausdorff distance of [`hausdorff`] and the volume
 //! ratio; [`histogram_svg`] draws the measures like the paper's Fig. 13 and
-//! [`write_hex`] writes Medit and VTK files with per-hex quality arrays.
+//! [`write_hex`] writes Medit and VTK files with per-hex quality arrays;
+//! [`boundary_patches`] tags each boundary face with the polycube patch,
+//! label and input facet reference under it (`HexMesh::boundary`).
 //! [`ExtractHex`] is the built-in `extract_hex` stage.
 
+pub mod boundary_patches;
 pub mod grid_points;
 pub mod hausdorff;
 pub mod hex_boundary;

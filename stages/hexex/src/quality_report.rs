@@ -292,6 +292,7 @@ mod tests {
         let hex = HexMesh {
             positions: unit_cube().to_vec(),
             hexes: vec![[0, 1, 2, 3, 4, 5, 6, 7], upside_down],
+            boundary: Vec::new(),
         };
         assert!((hex_volume(&hex_points(&hex, 1)) + 1.0).abs() < 1e-14);
         let q = hex_quality(&hex);

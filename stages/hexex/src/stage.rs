@@ -5,12 +5,14 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use polycube_mesh::{HexMesh, TetMesh, Vec3};
+use polycube_pipeline::labeling::state_label_structure;
 use polycube_pipeline::{
     Cut, Origin, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
     Transition,
 };
 use serde_json::{Value, json};
 
+use crate::boundary_patches::{input_facets_under_faces, tag_faces};
 use crate::grid_points::{DEFAULT_TOLERANCE, GridPoints, find_grid_points};
 use crate::hex_cells::{HexCells, extract_cells};
 use crate::histogram::histogram_json;
@@ -64,6 +66,9 @@ pub struct Extraction {
     pub seconds: [f64; 3],
     /// The tolerance used.
     pub tolerance: f64,
+    /// Per boundary face of the hex mesh ([`HexMesh::boundary_faces`]
+    /// order), the input boundary facet under it (`NONE` where unknown).
+    pub facets_under_faces: Vec<usize>,
 }
 
 impl Extraction {
@@ -138,6 +143,9 @@ pub fn extract_hex(
 
     let start = Instant::now();
     let cells = extract_cells(&charts, &points, options.tolerance, cancelled)?;
+    cancelled()?;
+    let facets_under_faces =
+        input_facets_under_faces(&charts, &cells, mesh.conn(), options.tolerance);
     let t_cells = start.elapsed().as_secs_f64();
     Ok(Extraction {
         grid_points: points.vertex_count(),
@@ -150,6 +158,7 @@ pub fn extract_hex(
         translation_rounding: charts.translation_rounding,
         seconds: [t_charts, t_points, t_cells],
         tolerance: options.tolerance,
+        facets_under_faces,
         cells,
     })
 }
@@ -210,8 +219,32 @@ pub fn extract_and_report(
     cancelled()?;
     let start = Instant::now();
     let quality = quality_report(&extraction.cells.hex, mesh);
-    let section = hex_report(&extraction, &quality, start.elapsed().as_secs_f64());
-    Ok((extraction.cells.hex, section))
+    let mut section = hex_report(&extraction, &quality, start.elapsed().as_secs_f64());
+    let mut hex = extraction.cells.hex;
+    let (patch_of, labels) = match (state_label_structure(state), &state.labels) {
+        (Some(s), Some(l)) => (s.patch_of, l.clone()),
+        _ => (Vec::new(), Vec::new()),
+    };
+    let (faces, untagged) = tag_faces(
+        &hex,
+        &extraction.facets_under_faces,
+        &patch_of,
+        &labels,
+        &state.mesh.boundary_refs,
+    );
+    if let Some(obj) = section.as_object_mut() {
+        let patches: std::collections::BTreeSet<u32> = faces.iter().map(|f| f.patch).collect();
+        obj.insert(
+            "boundary_patches".into(),
+            json!({
+                "faces": faces.len(),
+                "untagged_faces": untagged,
+                "patches": patches.iter().filter(|&&p| p != polycube_mesh::hex_mesh::NO_PATCH).count(),
+            }),
+        );
+    }
+    hex.boundary = faces;
+    Ok((hex, section))
 }
 
 /// The built-in `extract_hex` stage. Parameters: `tolerance` (grid units,

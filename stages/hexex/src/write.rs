@@ -94,6 +94,7 @@ mod tests {
         let hex = HexMesh {
             positions,
             hexes: vec![[0, 1, 2, 3, 4, 5, 6, 7]],
+            boundary: Vec::new(),
         };
         let dir = std::env::temp_dir().join(format!("polycube-hexex-write-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();

@@ -15,7 +15,8 @@ use polycube_hexex::synthetic::{axial_unrolling, map_of_positions, unrolled_map}
 use polycube_hexex::{ExtractHex, ExtractOptions, extract_and_report};
 use polycube_mesh::Vec3;
 use polycube_pipeline::{
-    CubeRotation, Cut, Params, PipelineState, RunContext, Stage, StageError, Transition, run_stage,
+    Axis, CubeRotation, Cut, Params, PipelineState, RunContext, Stage, StageError, Transition,
+    run_stage,
 };
 use serde_json::Value;
 
@@ -66,6 +67,43 @@ fn the_cube_at_four_hexes_per_edge_gives_64_perfect_hexes() {
     assert!(num(&report, "hausdorff_rel") < 1e-9);
     assert_eq!(report["boundary"]["euler_characteristic"], 2);
     assert_eq!(report["boundary"]["quads"], 96);
+}
+
+#[test]
+fn every_boundary_face_of_the_cube_lies_on_the_patch_of_its_direction() {
+    let Some(mesh) = model("cube.mesh") else {
+        return;
+    };
+    let cut = compute_cut(mesh.mesh()).unwrap();
+    let map = map_of_positions(mesh.mesh(), &cut, |p| 4.0 * p);
+    let mut s = state(mesh.clone(), cut, vec![], map);
+    let conn = mesh.mesh().conn();
+    s.labels = Some(
+        conn.boundary
+            .iter()
+            .map(|b| Some(Axis::closest(&b.normal)))
+            .collect(),
+    );
+    let (hex, report) = run(&s);
+    assert_eq!(hex.boundary.len(), 96);
+    assert_eq!(hex.tagged_boundary(), hex.boundary);
+    assert_eq!(
+        report["boundary_patches"]["untagged_faces"], 0,
+        "{report:#}"
+    );
+    assert_eq!(report["boundary_patches"]["patches"], 6, "{report:#}");
+    let mut label_of_patch = std::collections::HashMap::new();
+    for b in &hex.boundary {
+        let v = hex.face_vertices(b.hex, b.face).map(|i| hex.positions[i]);
+        let normal = (v[1] - v[0]).cross(&(v[2] - v[0]));
+        assert_eq!(Axis::closest(&normal).index() as u8, b.label, "{b:?}");
+        assert_eq!(*label_of_patch.entry(b.patch).or_insert(b.label), b.label);
+        assert_eq!(
+            b.patch_name(),
+            format!("patch_{}_{}", b.patch, Axis::closest(&normal).name())
+        );
+    }
+    assert_eq!(label_of_patch.len(), 6);
 }
 
 fn box_cells(nx: i32, ny: i32, nz: i32) -> Vec<[i32; 3]> {

@@ -138,8 +138,40 @@ pub fn pad(hex: &HexMesh, depth: f64, floor: f64) -> Padding {
         let top = q.map(|v| copy_of[&v]);
         hexes.push([q[0], q[1], q[2], q[3], top[0], top[1], top[2], top[3]]);
     }
+    // The new boundary is the top face (local face 1) of every new hex, each
+    // above an old boundary face: it inherits that face's patch and reference.
+    let boundary = if hex.boundary.is_empty() {
+        Vec::new()
+    } else {
+        let sorted = |mut q: [usize; 4]| {
+            q.sort_unstable();
+            q
+        };
+        let tag_of: HashMap<[usize; 4], polycube_mesh::hex_mesh::BoundaryFace> = hex
+            .tagged_boundary()
+            .into_iter()
+            .map(|b| (sorted(hex.face_vertices(b.hex, b.face)), b))
+            .collect();
+        quads
+            .iter()
+            .enumerate()
+            .filter_map(|(i, q)| {
+                tag_of
+                    .get(&sorted(*q))
+                    .map(|b| polycube_mesh::hex_mesh::BoundaryFace {
+                        hex: hex.hexes.len() + i,
+                        face: 1,
+                        ..*b
+                    })
+            })
+            .collect()
+    };
     Padding {
-        hex: HexMesh { positions, hexes },
+        hex: HexMesh {
+            positions,
+            hexes,
+            boundary,
+        },
         boundary_quads: quads.len(),
         new_vertices: order.len(),
         shortened_moves: shortened.iter().filter(|&&s| s).count(),
@@ -172,10 +204,46 @@ mod tests {
                 assert!(v >= 36);
             }
         }
+        assert!(padded.hex.boundary.is_empty());
         for h in 0..padded.hex.hexes.len() {
             let sj = hex_scaled_jacobian(&padded.hex.hexes[h].map(|v| padded.hex.positions[v]));
             assert!(sj > 0.0, "hex {h}: {sj}");
         }
         assert_eq!(padded.shortened_moves, 0);
+    }
+
+    #[test]
+    fn padding_carries_each_boundary_face_tag_to_the_face_above_it() {
+        let mut raw = grid([2, 1, 1], 1.0);
+        raw.boundary = raw
+            .boundary_faces()
+            .into_iter()
+            .enumerate()
+            .map(|(i, (hex, face))| polycube_mesh::hex_mesh::BoundaryFace {
+                hex,
+                face,
+                patch: i as u32,
+                label: face,
+                reference: 100 + i as i64,
+            })
+            .collect();
+        let padded = pad(&raw, DEFAULT_DEPTH, 0.1);
+        let tags = padded.hex.tagged_boundary();
+        assert_eq!(padded.hex.boundary, tags, "the tags cover the new boundary");
+        assert_eq!(tags.len(), 10);
+        for t in &tags {
+            let old = raw.boundary[t.patch as usize];
+            assert_eq!(t.reference, old.reference);
+            // The face above keeps the old face's outward direction.
+            let centre = |m: &HexMesh, h: usize, f: u8| -> Vec3 {
+                m.face_vertices(h, f)
+                    .iter()
+                    .map(|&v| m.positions[v])
+                    .sum::<Vec3>()
+                    / 4.0
+            };
+            let d = centre(&padded.hex, t.hex, t.face) - centre(&raw, old.hex, old.face);
+            assert!(d.norm() < 1e-12, "{d:?}");
+        }
     }
 }

@@ -31,5 +31,5 @@ pub fn grid(dims: [usize; 3], spacing: f64) -> HexMesh {
             }
         }
     }
-    HexMesh { positions, hexes }
+    HexMesh::new(positions, hexes)
 }

@@ -27,14 +27,20 @@
 //!
 //! A [`MeshOutput`] (tets or hexes, optional boundary facets, per-cell and
 //! per-facet data) is written by [`write_medit`], [`write_vtk`] (legacy ASCII,
-//! for ParaView), [`write_vtu`], or [`write_path`] by extension.
+//! for ParaView), [`write_vtu`], or [`write_path`] by extension. A hex mesh
+//! for a solver, with named boundary face sets ([`SolverMesh`]), is written
+//! by [`write_msh`] (Gmsh 4.1, ASCII or binary, physical groups) and
+//! [`write_inp`] (Abaqus, element sets, node sets and element surfaces).
 
 mod gmsh;
+mod inp_write;
 mod lexer;
 mod medit;
+mod msh_write;
 mod obj;
 mod off;
 mod ply;
+mod solver_mesh;
 mod stl;
 mod vtk;
 mod vtu;
@@ -42,6 +48,9 @@ mod write;
 
 use std::path::Path;
 
+pub use inp_write::write_inp;
+pub use msh_write::write_msh;
+pub use solver_mesh::{FaceSet, SolverMesh, face_sets};
 pub use write::{
     Cells, DataArray, DataValues, Facets, MeshOutput, write_medit, write_path, write_vtk, write_vtu,
 };
@@ -168,3 +177,7 @@ pub fn read_format(format: Format, name: &str, bytes: &[u8]) -> Result<RawMesh, 
 #[cfg(test)]
 #[path = "tests.rs"]
 mod tests;
+
+#[cfg(test)]
+#[path = "solver_write_tests.rs"]
+mod solver_write_tests;
