@@ -66,7 +66,7 @@ struct StageArgs {
 enum Command {
     /// Load a mesh into the daemon (uploaded; --server-path reads it on the daemon's machine). Prints its id.
     Load {
-        /// The mesh file (.mesh, .vtk, .vtu, .msh).
+        /// The mesh file (.mesh, .vtk, .vtu, .msh), or a surface (.stl, .obj, .ply, .off).
         file: String,
         /// FILE is a path on the daemon's machine.
         #[arg(long)]
@@ -95,7 +95,7 @@ enum Command {
         mesh_id: String,
         /// labels, domain, hex, report, input or state.
         artifact: String,
-        /// medit, vtk or vtu.
+        /// medit, vtk or vtu; for hex also msh (Gmsh 4.1), msh-binary or inp (Abaqus).
         #[arg(long, default_value = "medit")]
         format: String,
         /// The file (or directory) to write; default: the daemon's file name here.
@@ -107,6 +107,8 @@ enum Command {
         /// The resident mesh.
         mesh_id: String,
     },
+    /// Stage tetrahedralize: fill a surface input with tets (a plugin, e.g. tetgen); a no-op for tet input.
+    Tetrahedralize(StageArgs),
     /// Stage cut (Sec. 7.1).
     Cut(StageArgs),
     /// Stage quaternion_field (Sec. 5.1-5.3): SolveQuaternionField.
@@ -147,7 +149,7 @@ enum Command {
         #[command(subcommand)]
         command: PluginCommand,
     },
-    /// The whole pipeline on a model file, writing labels, domain and hex (Medit and VTK), report.json and quality.svg to DIR; --param improve_hex.enabled=false keeps the extracted hex mesh.
+    /// The whole pipeline on a model file (a tet mesh, or an STL/OBJ/PLY/OFF surface tetrahedralized by a plugin), writing labels, domain and hex (Medit and VTK, or --format), report.json, report.html, PNG renders and quality.svg to DIR; --param improve_hex.enabled=false keeps the extracted hex mesh.
     Run {
         /// The model file.
         model: PathBuf,
@@ -166,6 +168,9 @@ enum Command {
         /// With --server: keep the mesh resident afterwards.
         #[arg(long)]
         keep: bool,
+        /// Formats of the hex mesh (repeatable): medit, vtk, vtu, msh, msh-binary, inp; default medit and vtk.
+        #[arg(long = "format")]
+        formats: Vec<String>,
     },
 }
 
@@ -266,6 +271,7 @@ async fn dispatch(cli: Cli) -> anyhow::Result<()> {
             ref params,
             ref plugins,
             keep,
+            ref formats,
         } => {
             let args = run::RunArgs {
                 model: model.clone(),
@@ -274,9 +280,11 @@ async fn dispatch(cli: Cli) -> anyhow::Result<()> {
                 params: params.clone(),
                 plugins: plugins.clone(),
                 keep,
+                formats: formats.clone(),
             };
             return run::run(cli.conn.target()?, args).await;
         }
+        Command::Tetrahedralize(a) => stage(StageKind::Tetrahedralize, false, a),
         Command::Cut(a) => stage(StageKind::Cut, false, a),
         Command::QuaternionField(a) => stage(StageKind::QuaternionField, false, a),
         Command::RoundingStep(a) => stage(StageKind::Rounding, true, a),

@@ -157,10 +157,13 @@ pub fn format(name: &str) -> anyhow::Result<MeshFormat> {
         "medit" | "mesh" => MeshFormat::Medit,
         "vtk" => MeshFormat::Vtk,
         "vtu" => MeshFormat::Vtu,
+        "msh" | "gmsh" => MeshFormat::Msh,
+        "msh-binary" | "msh_binary" => MeshFormat::MshBinary,
+        "inp" | "abaqus" => MeshFormat::Inp,
         _ => {
             return Err(Failure::new(
                 crate::exit::USAGE,
-                format!("unknown format {name:?}: use medit, vtk or vtu"),
+                format!("unknown format {name:?}: use medit, vtk, vtu, msh, msh-binary or inp"),
             )
             .into());
         }

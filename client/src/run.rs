@@ -33,6 +33,108 @@ pub struct RunArgs {
     pub plugins: Vec<PathBuf>,
     /// Keep the mesh resident on a shared daemon afterwards.
     pub keep: bool,
+    /// Formats of the hex mesh; empty for Medit and VTK.
+    pub formats: Vec<String>,
+}
+
+/// The tetrahedralize plugin `run` loads for a surface when none is given.
+pub const TETGEN_PLUGIN: &str = "polycube_plugin_tetgen";
+
+/// The tetrahedralize plugin next to this executable, if built there.
+fn plugin_next_to_binaries() -> Option<PathBuf> {
+    let dir = std::env::current_exe().ok()?.parent()?.to_path_buf();
+    let file = format!(
+        "{}{TETGEN_PLUGIN}{}",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    );
+    let path = dir.join(file);
+    path.is_file().then_some(path)
+}
+
+/// For a surface: makes sure a tetrahedralize implementation is chosen
+/// (the one the user named, else the first plugin one, loading the plugin
+/// next to the binaries if none is loaded) and that it is told the hex size
+/// asked of quantize, so the tets fit the hexes.
+async fn choose_tetrahedralizer(
+    client: &mut connect::Client,
+    choices: &mut Vec<pb::StageChoice>,
+) -> anyhow::Result<()> {
+    let stage = pb::Stage::Tetrahedralize as i32;
+    let quantize = choices
+        .iter()
+        .find(|c| c.stage == pb::Stage::Quantize as i32)
+        .and_then(|c| c.params.clone())
+        .unwrap_or_default();
+    if !choices.iter().any(|c| c.stage == stage) {
+        choices.push(pb::StageChoice {
+            stage,
+            implementation: String::new(),
+            params: Some(Default::default()),
+        });
+    }
+    let choice = choices
+        .iter_mut()
+        .find(|c| c.stage == stage)
+        .expect("just added");
+    let params = choice.params.get_or_insert_with(Default::default);
+    let sized = ["edge_length", "hex_edge_length", "hexes"]
+        .iter()
+        .any(|k| params.values.contains_key(*k));
+    if !sized {
+        if let Some(e) = quantize.values.get("edge_length") {
+            params.values.insert("hex_edge_length".into(), e.clone());
+        } else if let Some(h) = quantize.values.get("hexes") {
+            params.values.insert("hexes".into(), h.clone());
+        }
+    }
+    if !choice.implementation.is_empty() {
+        return Ok(());
+    }
+    let list = |c: &mut connect::Client| {
+        let mut c = c.clone();
+        async move {
+            c.list_implementations(pb::ListImplementationsRequest { stage })
+                .await
+                .map(|r| r.into_inner().implementations)
+        }
+    };
+    // The built-in one only passes tet meshes through.
+    let plugins_only = |all: Vec<pb::Implementation>| -> Vec<pb::Implementation> {
+        all.into_iter().filter(|i| !i.builtin).collect()
+    };
+    let mut found = plugins_only(list(client).await?);
+    if found.is_empty()
+        && let Some(path) = plugin_next_to_binaries()
+    {
+        eprintln!("loading the tetrahedralize plugin {}", path.display());
+        match client
+            .load_plugin(pb::LoadPluginRequest {
+                path: path.display().to_string(),
+            })
+            .await
+        {
+            Ok(_) => {}
+            Err(s) if s.code() == Code::AlreadyExists => {}
+            Err(s) => return Err(s.into()),
+        }
+        found = plugins_only(list(client).await?);
+    }
+    let Some(first) = found.into_iter().next() else {
+        return Err(Failure::new(
+            crate::exit::INVALID_INPUT,
+            format!(
+                "the model is a surface, and no tetrahedralize plugin is loaded: build one with \
+                 `cargo build --release -p polycube-plugin-tetgen` and give --plugin \
+                 target/release/{}{TETGEN_PLUGIN}{} (or keep it next to polycube)",
+                std::env::consts::DLL_PREFIX,
+                std::env::consts::DLL_SUFFIX
+            ),
+        )
+        .into());
+    };
+    choice.implementation = first.name;
+    Ok(())
 }
 
 /// Runs the pipeline on `args.model` against `target` (a private daemon when `None`).
@@ -44,7 +146,15 @@ pub async fn run(target: Option<Target>, args: RunArgs) -> anyhow::Result<()> {
         )
         .into());
     }
-    let choices = stages::choices(&args.uses, &args.params)?;
+    let mut choices = stages::choices(&args.uses, &args.params)?;
+    let hex_formats = if args.formats.is_empty() {
+        vec![MeshFormat::Medit, MeshFormat::Vtk]
+    } else {
+        args.formats
+            .iter()
+            .map(|f| meshes::format(f))
+            .collect::<anyhow::Result<Vec<_>>>()?
+    };
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let (private, target) = match target {
@@ -85,12 +195,31 @@ pub async fn run(target: Option<Target>, args: RunArgs) -> anyhow::Result<()> {
         }
     }
     let info = meshes::upload(&mut client, &args.model).await?;
-    eprintln!(
-        "loaded {} as {}: {} tets after split",
-        args.model.display(),
-        info.mesh_id,
-        info.tets
-    );
+    if info.surface_triangles > 0 {
+        eprintln!(
+            "loaded {} as {}: a surface of {} triangles",
+            args.model.display(),
+            info.mesh_id,
+            info.surface_triangles
+        );
+        if let Err(e) = choose_tetrahedralizer(&mut client, &mut choices).await {
+            if private.is_none() && !args.keep {
+                let _ = client
+                    .delete_mesh(pb::DeleteMeshRequest {
+                        mesh_id: info.mesh_id.clone(),
+                    })
+                    .await;
+            }
+            return Err(e);
+        }
+    } else {
+        eprintln!(
+            "loaded {} as {}: {} tets after split",
+            args.model.display(),
+            info.mesh_id,
+            info.tets
+        );
+    }
     let req = pb::RunPipelineRequest {
         mesh_id: info.mesh_id.clone(),
         choices,
@@ -100,7 +229,7 @@ pub async fn run(target: Option<Target>, args: RunArgs) -> anyhow::Result<()> {
     };
     let outcome = stages::run_pipeline(&mut client, req).await;
     let written = match &outcome {
-        Ok(o) => write_outputs(&mut client, &info.mesh_id, &args.out, &o.done).await,
+        Ok(o) => write_outputs(&mut client, &info.mesh_id, &args.out, &o.done, &hex_formats).await,
         Err(_) => Ok(()),
     };
     if private.is_none() && !args.keep {
@@ -178,6 +307,7 @@ async fn write_outputs(
     mesh_id: &str,
     out: &Path,
     done: &pb::PipelineDone,
+    hex_formats: &[MeshFormat],
 ) -> anyhow::Result<()> {
     let report: serde_json::Value =
         serde_json::from_str(&done.report_json).context("the report is not JSON")?;
@@ -190,12 +320,26 @@ async fn write_outputs(
         std::fs::write(&path, svg).with_context(|| format!("writing {}", path.display()))?;
         println!("{}", path.display());
     }
+    let mesh_and_vtk = [MeshFormat::Medit, MeshFormat::Vtk];
     for (artifact, stem) in [
         (Artifact::Labels, "labels"),
         (Artifact::Domain, "domain"),
         (Artifact::Hex, "hex"),
     ] {
-        for (format, ext) in [(MeshFormat::Medit, "mesh"), (MeshFormat::Vtk, "vtk")] {
+        let formats = if artifact == Artifact::Hex {
+            hex_formats
+        } else {
+            &mesh_and_vtk[..]
+        };
+        for (i, &format) in formats.iter().enumerate() {
+            let ext = match format {
+                MeshFormat::Vtk => "vtk",
+                MeshFormat::Vtu => "vtu",
+                MeshFormat::Msh => "msh",
+                MeshFormat::MshBinary => "binary.msh",
+                MeshFormat::Inp => "inp",
+                _ => "mesh",
+            };
             match meshes::fetch(client, mesh_id, artifact, format).await {
                 Ok((_, bytes)) => {
                     let path = out.join(format!("{stem}.{ext}"));
@@ -211,13 +355,24 @@ async fn write_outputs(
                 }
                 // Its stage has no implementation yet: nothing to write, said once.
                 Err(s) if s.code() == Code::FailedPrecondition => {
-                    if ext == "mesh" {
+                    if i == 0 {
                         eprintln!("no {stem} output: {}", s.message());
                     }
                 }
                 Err(s) => return Err(s.into()),
             }
         }
+    }
+    // The histograms are measured on the Medit file; fetch it when the
+    // user chose other hex formats.
+    if !hex_formats.contains(&MeshFormat::Medit)
+        && let Ok((_, bytes)) =
+            meshes::fetch(client, mesh_id, Artifact::Hex, MeshFormat::Medit).await
+    {
+        let svg = out.join("quality.svg");
+        std::fs::write(&svg, quality_svg(&bytes)?)
+            .with_context(|| format!("writing {}", svg.display()))?;
+        println!("{}", svg.display());
     }
     Ok(())
 }

@@ -52,6 +52,7 @@ pub async fn run_one(
     req: pb::StageRequest,
 ) -> anyhow::Result<()> {
     let result = match kind {
+        StageKind::Tetrahedralize => client.tetrahedralize(req).await?.into_inner(),
         StageKind::Cut => client.cut(req).await?.into_inner(),
         StageKind::QuaternionField => client.solve_quaternion_field(req).await?.into_inner(),
         StageKind::Rounding if step => client.rounding_step(req).await?.into_inner(),

@@ -4,7 +4,11 @@
 //! `polycube_mesh::io` writers; an artifact whose stage has not run is
 //! FAILED_PRECONDITION naming the RPC that makes it.
 
-use polycube_mesh::io::{Cells, DataArray, Facets, MeshOutput, write_medit, write_vtk, write_vtu};
+use polycube_mesh::hex_mesh::{NO_LABEL, NO_PATCH};
+use polycube_mesh::io::{
+    Cells, DataArray, Facets, MeshOutput, SolverMesh, write_inp, write_medit, write_msh, write_vtk,
+    write_vtu,
+};
 use polycube_pipeline::{PipelineState, StageKind};
 use polycube_proto::pb::{self, Artifact, MeshFormat};
 use prost::Message;
@@ -24,7 +28,25 @@ pub fn artifact_file(
         MeshFormat::Unspecified | MeshFormat::Medit => "mesh",
         MeshFormat::Vtk => "vtk",
         MeshFormat::Vtu => "vtu",
+        MeshFormat::Msh | MeshFormat::MshBinary => "msh",
+        MeshFormat::Inp => "inp",
+        MeshFormat::Stl | MeshFormat::Obj | MeshFormat::Ply | MeshFormat::Off => {
+            return Err(Status::invalid_argument(format!(
+                "{} is a surface format the daemon reads, not one it writes; export as medit, vtk, vtu, msh, msh_binary or inp",
+                format.as_str_name()
+            )));
+        }
     };
+    let solver_format = matches!(
+        format,
+        MeshFormat::Msh | MeshFormat::MshBinary | MeshFormat::Inp
+    );
+    if solver_format && !matches!(artifact, Artifact::Hex | Artifact::Report | Artifact::State) {
+        return Err(Status::invalid_argument(format!(
+            "{} is written for the hex mesh only; export this artifact as medit, vtk or vtu",
+            format.as_str_name()
+        )));
+    }
     let m = state.mesh.mesh();
     match artifact {
         Artifact::Unspecified => Err(Status::invalid_argument("choose an artifact to export")),
@@ -37,6 +59,13 @@ pub fn artifact_file(
             polycube_proto::state_to_proto(state).encode_to_vec(),
         )),
         Artifact::Input => {
+            // A surface not yet tetrahedralized: its triangles and references.
+            if let (true, Some(surface)) = (state.mesh.is_empty(), &state.surface) {
+                let mut out = MeshOutput::new(&surface.positions, Cells::Tets(&[]));
+                out.facets = Facets::Triangles(&surface.triangles);
+                out.facet_data = vec![DataArray::int("reference", surface.refs.clone())];
+                return Ok((format!("{stem}.input.{ext}"), write(&out, format)?));
+            }
             let positions = m.position_arrays();
             let triangles = m.boundary_triangles();
             let mut out = MeshOutput::new(&positions, Cells::Tets(m.tets()));
@@ -77,9 +106,27 @@ pub fn artifact_file(
                 ))
             })?;
             let positions: Vec<[f64; 3]> = hex.positions.iter().map(|p| [p.x, p.y, p.z]).collect();
+            let name = format!("{stem}.hex.{ext}");
+            if solver_format {
+                let solver = SolverMesh::of(hex, &positions);
+                let mut bytes = Vec::new();
+                let r = match format {
+                    MeshFormat::Inp => write_inp(&solver, &mut bytes),
+                    _ => write_msh(&solver, format == MeshFormat::MshBinary, &mut bytes),
+                };
+                r.map_err(|e| Status::internal(format!("writing the file failed: {e}")))?;
+                return Ok((name, bytes));
+            }
+            let boundary = hex.tagged_boundary();
+            let quads: Vec<[usize; 4]> = boundary
+                .iter()
+                .map(|b| hex.face_vertices(b.hex, b.face))
+                .collect();
             let mut out = MeshOutput::new(&positions, Cells::Hexes(&hex.hexes));
             out.cell_data = hex_quality_arrays(hex, format);
-            Ok((format!("{stem}.hex.{ext}"), write(&out, format)?))
+            out.facets = Facets::Quads(&quads);
+            out.facet_data = boundary_arrays(&boundary, format);
+            Ok((name, write(&out, format)?))
         }
     }
 }
@@ -104,7 +151,7 @@ fn hex_quality_arrays(hex: &polycube_mesh::HexMesh, format: MeshFormat) -> Vec<D
                 .map(|&j| if j > 0.0 { 1 } else { 2 })
                 .collect(),
         )],
-        MeshFormat::Vtk | MeshFormat::Vtu => vec![
+        _ => vec![
             DataArray::float("scaled_jacobian", jacobian),
             DataArray::float(
                 "shape",
@@ -114,6 +161,45 @@ fn hex_quality_arrays(hex: &polycube_mesh::HexMesh, format: MeshFormat) -> Vec<D
                 "stretch",
                 hex.hexes.iter().map(|h| hex_stretch(&corners(h))).collect(),
             ),
+        ],
+    }
+}
+
+/// The boundary quads' patch, label and input reference. Medit holds one
+/// integer per quad, its reference: the patch + 1 (0 for a face of unknown
+/// patch); VTK gets all three (-1 where unknown).
+fn boundary_arrays(
+    boundary: &[polycube_mesh::hex_mesh::BoundaryFace],
+    format: MeshFormat,
+) -> Vec<DataArray> {
+    let patch = |b: &polycube_mesh::hex_mesh::BoundaryFace| {
+        if b.patch == NO_PATCH {
+            -1
+        } else {
+            b.patch as i64
+        }
+    };
+    match format {
+        MeshFormat::Unspecified | MeshFormat::Medit => vec![DataArray::int(
+            "patch_plus_one",
+            boundary.iter().map(|b| patch(b) + 1).collect(),
+        )],
+        _ => vec![
+            DataArray::int("patch", boundary.iter().map(patch).collect()),
+            DataArray::int(
+                "label",
+                boundary
+                    .iter()
+                    .map(|b| {
+                        if b.label == NO_LABEL {
+                            -1
+                        } else {
+                            b.label as i64
+                        }
+                    })
+                    .collect(),
+            ),
+            DataArray::int("reference", boundary.iter().map(|b| b.reference).collect()),
         ],
     }
 }
@@ -138,9 +224,7 @@ fn label_arrays(labels: &[Option<polycube_pipeline::Axis>], format: MeshFormat) 
                 labels.iter().map(|a| label(a) + 1).collect(),
             )]
         }
-        MeshFormat::Vtk | MeshFormat::Vtu => {
-            vec![DataArray::int("label", labels.iter().map(label).collect())]
-        }
+        _ => vec![DataArray::int("label", labels.iter().map(label).collect())],
     }
 }
 
@@ -174,9 +258,9 @@ fn domain_triangles(
 fn write(out: &MeshOutput, format: MeshFormat) -> Result<Vec<u8>, Status> {
     let mut bytes = Vec::new();
     let r = match format {
-        MeshFormat::Unspecified | MeshFormat::Medit => write_medit(out, &mut bytes),
         MeshFormat::Vtk => write_vtk(out, &mut bytes),
         MeshFormat::Vtu => write_vtu(out, &mut bytes),
+        _ => write_medit(out, &mut bytes),
     };
     r.map_err(|e| Status::internal(format!("writing the file failed: {e}")))?;
     Ok(bytes)

@@ -132,6 +132,10 @@ pub fn state_bytes(state: &PipelineState) -> u64 {
     // topology 8 per tet; facets 24 + facet_tets 16; edges 16 plus incidence;
     // boundary facets about 80 each.
     let mut bytes = 24 * v + (32 + 8 + 64 + 48 + 8) * t + 40 * f + 32 * e + 96 * b;
+    if let Some(s) = &state.surface {
+        // positions 24, triangles 24, references and lines 16 per triangle.
+        bytes += 24 * s.positions.len() as u64 + 40 * s.triangles.len() as u64;
+    }
     if let Some(cut) = &state.cut {
         bytes +=
             8 * (cut.cut_facets.len() * 4 + cut.cut_edges.len() + cut.complex_edges.len()) as u64;

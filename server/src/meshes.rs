@@ -5,8 +5,8 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use polycube_mesh::PreparedMesh;
 use polycube_mesh::io::{self, Format};
+use polycube_mesh::{PreparedMesh, SurfaceMesh};
 use polycube_pipeline::PipelineState;
 use polycube_proto::pb::upload_mesh_request::Part;
 use polycube_proto::pb::{self, MeshFormat};
@@ -23,13 +23,26 @@ fn format_of(format: i32) -> Result<Option<Format>, Status> {
         Ok(MeshFormat::Medit) => Ok(Some(Format::Medit)),
         Ok(MeshFormat::Vtk) => Ok(Some(Format::Vtk)),
         Ok(MeshFormat::Vtu) => Ok(Some(Format::Vtu)),
+        Ok(MeshFormat::Msh) => Ok(Some(Format::Gmsh)),
+        Ok(MeshFormat::Stl) => Ok(Some(Format::Stl)),
+        Ok(MeshFormat::Obj) => Ok(Some(Format::Obj)),
+        Ok(MeshFormat::Ply) => Ok(Some(Format::Ply)),
+        Ok(MeshFormat::Off) => Ok(Some(Format::Off)),
+        Ok(f @ (MeshFormat::MshBinary | MeshFormat::Inp)) => {
+            Err(Status::invalid_argument(format!(
+                "{} is a format the daemon writes, not one it reads",
+                f.as_str_name()
+            )))
+        }
         Err(_) => Err(Status::invalid_argument(format!(
             "unknown mesh format {format}"
         ))),
     }
 }
 
-/// Parses, validates and prepares `bytes`, then makes the mesh resident.
+/// Parses, validates and prepares `bytes`, then makes the mesh resident. A
+/// surface (triangles, no tets) is validated as a closed surface and waits
+/// for Tetrahedralize.
 pub async fn load_bytes(
     daemon: &Arc<Daemon>,
     name: String,
@@ -47,18 +60,21 @@ pub async fn load_bytes(
             None => io::read_bytes(&name, &bytes),
         }
         .map_err(mesh_status)?;
+        if raw.is_surface() {
+            let surface = SurfaceMesh::from_raw(&raw).map_err(mesh_status)?;
+            info!(name = %name, triangles = surface.triangles.len(), seconds = started.elapsed().as_secs_f64(), "surface validated");
+            return Ok::<_, Status>(PipelineState::new_surface(Arc::new(surface)));
+        }
         let mesh = PreparedMesh::prepare(&raw).map_err(mesh_status)?;
         info!(name = %name, tets = mesh.mesh().tet_count(), seconds = started.elapsed().as_secs_f64(), "mesh prepared");
-        Ok::<_, Status>(mesh)
+        Ok::<_, Status>(PipelineState::new(Arc::new(mesh)))
     })
     .await
     .map_err(join_status)??;
     let daemon = daemon.clone();
-    let entry = tokio::task::spawn_blocking(move || {
-        daemon.store.add(PipelineState::new(Arc::new(prepared)))
-    })
-    .await
-    .map_err(join_status)??;
+    let entry = tokio::task::spawn_blocking(move || daemon.store.add(prepared))
+        .await
+        .map_err(join_status)??;
     info!(mesh = %entry.id, "mesh resident");
     Ok(entry)
 }

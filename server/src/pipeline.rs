@@ -70,10 +70,11 @@ pub async fn run_pipeline(
         Err(s) => return fail(s).await,
     };
     let mut guard = Some(entry.slot.clone().lock_owned().await);
-    let stages = stages_between(
-        polycube_proto::kind_from_proto(req.first),
-        polycube_proto::kind_from_proto(req.last),
-    );
+    // A surface not yet filled with tets starts where it must.
+    let untetrahedralized = guard.as_ref().is_some_and(|g| g.state.mesh.is_empty());
+    let first = polycube_proto::kind_from_proto(req.first)
+        .or(untetrahedralized.then_some(StageKind::Tetrahedralize));
+    let stages = stages_between(first, polycube_proto::kind_from_proto(req.last));
     let mut not_implemented = Vec::new();
     let mut message = String::new();
     for (i, &kind) in stages.iter().enumerate() {
@@ -156,7 +157,11 @@ mod tests {
 
     #[test]
     fn the_pipeline_spans_the_requested_stages() {
-        assert_eq!(stages_between(None, None), StageKind::ALL.to_vec());
+        assert_eq!(stages_between(None, None), StageKind::ALL[1..].to_vec());
+        assert_eq!(
+            stages_between(Some(StageKind::Tetrahedralize), None),
+            StageKind::ALL.to_vec()
+        );
         assert_eq!(
             stages_between(Some(StageKind::Rounding), Some(StageKind::HardAlign)),
             vec![StageKind::Rounding, StageKind::HardAlign]
@@ -228,7 +233,7 @@ mod tests {
         else {
             panic!("no final event: {stopped:?}")
         };
-        let rest: Vec<i32> = StageKind::ALL[1..]
+        let rest: Vec<i32> = StageKind::ALL[2..]
             .iter()
             .map(|k| polycube_proto::kind_to_proto(*k) as i32)
             .collect();

@@ -133,6 +133,14 @@ impl PolycubeService for Service {
         Ok(Response::new(pb::DeleteMeshResponse {}))
     }
 
+    async fn tetrahedralize(
+        &self,
+        request: Request<pb::StageRequest>,
+    ) -> Result<Response<pb::StageResult>, Status> {
+        self.unary_stage(StageKind::Tetrahedralize, request.into_inner(), &[])
+            .await
+    }
+
     async fn cut(
         &self,
         request: Request<pb::StageRequest>,

@@ -253,6 +253,10 @@ pub fn mesh_info(id: &str, state: &PipelineState) -> pb::MeshInfo {
             .collect(),
         report_json: serde_json::to_string(&state.report).unwrap_or_else(|_| "{}".into()),
         memory_bytes: state_bytes(state),
+        surface_triangles: state
+            .surface
+            .as_ref()
+            .map_or(0, |s| s.triangles.len() as u64),
     }
 }
 

@@ -3,7 +3,7 @@
 //! topology are recomputed rather than trusted.
 
 use polycube_mesh::hex_mesh::{BoundaryFace, NO_LABEL};
-use polycube_mesh::{HexMesh, PreparedMesh, RawMesh, SplitMesh, TetMesh, Topology};
+use polycube_mesh::{HexMesh, PreparedMesh, RawMesh, SplitMesh, SurfaceMesh, TetMesh, Topology};
 
 use super::check;
 use crate::error::ConversionError;
@@ -42,6 +42,10 @@ pub fn mesh_to_proto(mesh: &PreparedMesh) -> pb::PreparedMesh {
 /// manifoldness, degeneracy), checks that the split of Sec. 3 holds (at most
 /// one boundary facet per tet) and recomputes the topology.
 pub fn mesh_from_proto(pb: pb::PreparedMesh) -> Result<PreparedMesh, ConversionError> {
+    // The placeholder of a surface not yet tetrahedralized.
+    if pb.positions.is_empty() && pb.tets.is_empty() {
+        return Ok(PreparedMesh::empty(&pb.name));
+    }
     let positions = check::finite_records::<3>("mesh.positions", &pb.positions)?;
     let tets = check::records::<4>("mesh.tets", &pb.tets, positions.len())?;
     let input_tets = usize::try_from(pb.input_tets)
@@ -173,4 +177,61 @@ pub fn hex_from_proto(pb: &pb::HexMesh) -> Result<HexMesh, ConversionError> {
         hexes,
         boundary,
     })
+}
+
+/// Encodes an input surface.
+pub fn surface_to_proto(surface: &SurfaceMesh) -> pb::SurfaceMesh {
+    pb::SurfaceMesh {
+        name: surface.name.clone(),
+        positions: surface.positions.iter().flatten().copied().collect(),
+        triangles: check::flatten_indices(&surface.triangles),
+        refs: if surface.refs.iter().all(|&r| r == 0) {
+            Vec::new()
+        } else {
+            surface.refs.clone()
+        },
+        lines: surface.lines.clone(),
+        shells: surface.shells as u64,
+        warnings: surface.warnings.clone(),
+    }
+}
+
+/// Decodes an input surface, validating it again like a file's; it must
+/// come back as it was (already welded and oriented).
+pub fn surface_from_proto(pb: pb::SurfaceMesh) -> Result<SurfaceMesh, ConversionError> {
+    let positions = check::finite_records::<3>("surface.positions", &pb.positions)?;
+    let triangles = check::records::<3>("surface.triangles", &pb.triangles, positions.len())?;
+    if !pb.refs.is_empty() {
+        check::length(
+            "surface.refs",
+            pb.refs.len(),
+            triangles.len(),
+            "one per triangle",
+        )?;
+    }
+    if !pb.lines.is_empty() {
+        check::length(
+            "surface.lines",
+            pb.lines.len(),
+            triangles.len(),
+            "one per triangle",
+        )?;
+    }
+    let raw = RawMesh {
+        source: pb.name.clone(),
+        positions,
+        triangles,
+        triangle_refs: pb.refs,
+        triangle_lines: pb.lines,
+        ..RawMesh::default()
+    };
+    let mut surface = SurfaceMesh::from_raw(&raw)?;
+    if surface.triangles != raw.triangles || surface.positions != raw.positions {
+        return Err(ConversionError::invalid(
+            "surface",
+            "is not welded and oriented outward as the daemon stores surfaces",
+        ));
+    }
+    surface.warnings = pb.warnings;
+    Ok(surface)
 }

@@ -17,7 +17,10 @@ use polycube_pipeline::{
     Axis, Chart, CubeRotation, Cut, Params, PipelineState, RoundingProgress, StageKind, Transition,
 };
 
-pub use mesh::{hex_from_proto, hex_to_proto, mesh_from_proto, mesh_to_proto, topology_summary};
+pub use mesh::{
+    hex_from_proto, hex_to_proto, mesh_from_proto, mesh_to_proto, surface_from_proto,
+    surface_to_proto, topology_summary,
+};
 
 use crate::error::ConversionError;
 use crate::pb;
@@ -25,6 +28,7 @@ use crate::pb;
 /// The protobuf enum value of a stage.
 pub fn kind_to_proto(kind: StageKind) -> pb::Stage {
     match kind {
+        StageKind::Tetrahedralize => pb::Stage::Tetrahedralize,
         StageKind::Cut => pb::Stage::Cut,
         StageKind::QuaternionField => pb::Stage::QuaternionField,
         StageKind::Rounding => pb::Stage::Rounding,
@@ -40,6 +44,7 @@ pub fn kind_to_proto(kind: StageKind) -> pb::Stage {
 pub fn kind_from_proto(value: i32) -> Option<StageKind> {
     match pb::Stage::try_from(value).ok()? {
         pb::Stage::Unspecified => None,
+        pb::Stage::Tetrahedralize => Some(StageKind::Tetrahedralize),
         pb::Stage::Cut => Some(StageKind::Cut),
         pb::Stage::QuaternionField => Some(StageKind::QuaternionField),
         pb::Stage::Rounding => Some(StageKind::Rounding),
@@ -73,6 +78,7 @@ pub fn state_to_proto(state: &PipelineState) -> pb::PipelineState {
 pub fn state_to_proto_parts(state: &PipelineState, include_mesh: bool) -> pb::PipelineState {
     pb::PipelineState {
         mesh: include_mesh.then(|| mesh_to_proto(&state.mesh)),
+        surface: state.surface.as_deref().map(surface_to_proto),
         cut: state.cut.as_deref().map(cut_to_proto),
         quaternions: state.quaternions.as_ref().map(|q| pb::Quaternions {
             values: q.iter().flatten().copied().collect(),
@@ -261,7 +267,13 @@ pub fn state_from_proto_with_mesh(
         })
         .collect::<Result<Vec<_>, ConversionError>>()?;
     let report = report_from_json(&pb.report_json)?;
+    let surface = pb
+        .surface
+        .map(surface_from_proto)
+        .transpose()?
+        .map(Arc::new);
     Ok(PipelineState {
+        surface,
         mesh,
         cut: cut.map(Arc::new),
         quaternions,

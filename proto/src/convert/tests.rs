@@ -147,6 +147,39 @@ fn a_fresh_state_round_trips_with_nothing_computed() {
 }
 
 #[test]
+fn a_surface_state_round_trips_before_and_after_tetrahedralizing() {
+    let Some(mesh) = model("torus.mesh") else {
+        return;
+    };
+    let m = mesh.mesh();
+    let raw = polycube_mesh::RawMesh {
+        source: "torus.stl".into(),
+        positions: m.position_arrays(),
+        triangles: m.boundary_triangles(),
+        triangle_refs: (0..m.conn().boundary.len() as i64).map(|i| i % 3).collect(),
+        ..Default::default()
+    };
+    let surface = Arc::new(polycube_mesh::SurfaceMesh::from_raw(&raw).unwrap());
+    let state = PipelineState::new_surface(surface.clone());
+    let back = state_from_proto(state_to_proto(&state)).unwrap();
+    assert!(back.mesh.is_empty());
+    assert_eq!(back.surface.as_deref(), Some(&*surface));
+    assert_eq!(back.report, state.report);
+    let mut filled = state.clone();
+    filled.mesh = mesh.clone();
+    let back = state_from_proto(state_to_proto(&filled)).unwrap();
+    assert_eq!(back.mesh.mesh().tets(), m.tets());
+    assert_eq!(back.surface.as_deref(), Some(&*surface));
+    // A surface that is not closed is refused on decoding too.
+    let mut pb = state_to_proto(&state);
+    let s = pb.surface.as_mut().unwrap();
+    s.triangles.truncate(3 * 10);
+    s.refs.truncate(10);
+    let e = field_of(state_from_proto(pb).unwrap_err());
+    assert!(e.contains("not closed"), "{e}");
+}
+
+#[test]
 fn a_state_without_its_mesh_decodes_on_the_callers_mesh() {
     let Some(mesh) = model("torus.mesh") else {
         return;

@@ -14,6 +14,13 @@ class MeshFormat(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     MESH_FORMAT_MEDIT: _ClassVar[MeshFormat]
     MESH_FORMAT_VTK: _ClassVar[MeshFormat]
     MESH_FORMAT_VTU: _ClassVar[MeshFormat]
+    MESH_FORMAT_MSH: _ClassVar[MeshFormat]
+    MESH_FORMAT_MSH_BINARY: _ClassVar[MeshFormat]
+    MESH_FORMAT_INP: _ClassVar[MeshFormat]
+    MESH_FORMAT_STL: _ClassVar[MeshFormat]
+    MESH_FORMAT_OBJ: _ClassVar[MeshFormat]
+    MESH_FORMAT_PLY: _ClassVar[MeshFormat]
+    MESH_FORMAT_OFF: _ClassVar[MeshFormat]
 
 class Artifact(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     __slots__ = ()
@@ -28,6 +35,13 @@ MESH_FORMAT_UNSPECIFIED: MeshFormat
 MESH_FORMAT_MEDIT: MeshFormat
 MESH_FORMAT_VTK: MeshFormat
 MESH_FORMAT_VTU: MeshFormat
+MESH_FORMAT_MSH: MeshFormat
+MESH_FORMAT_MSH_BINARY: MeshFormat
+MESH_FORMAT_INP: MeshFormat
+MESH_FORMAT_STL: MeshFormat
+MESH_FORMAT_OBJ: MeshFormat
+MESH_FORMAT_PLY: MeshFormat
+MESH_FORMAT_OFF: MeshFormat
 ARTIFACT_UNSPECIFIED: Artifact
 ARTIFACT_LABELS: Artifact
 ARTIFACT_DOMAIN: Artifact
@@ -71,7 +85,7 @@ class GetMeshInfoRequest(_message.Message):
     def __init__(self, mesh_id: _Optional[str] = ...) -> None: ...
 
 class MeshInfo(_message.Message):
-    __slots__ = ("mesh_id", "name", "input_vertices", "input_tets", "vertices", "tets", "boundary_facets", "split_tets", "topology", "warnings", "history", "runnable", "report_json", "memory_bytes")
+    __slots__ = ("mesh_id", "name", "input_vertices", "input_tets", "vertices", "tets", "boundary_facets", "split_tets", "topology", "warnings", "history", "runnable", "report_json", "memory_bytes", "surface_triangles")
     MESH_ID_FIELD_NUMBER: _ClassVar[int]
     NAME_FIELD_NUMBER: _ClassVar[int]
     INPUT_VERTICES_FIELD_NUMBER: _ClassVar[int]
@@ -86,6 +100,7 @@ class MeshInfo(_message.Message):
     RUNNABLE_FIELD_NUMBER: _ClassVar[int]
     REPORT_JSON_FIELD_NUMBER: _ClassVar[int]
     MEMORY_BYTES_FIELD_NUMBER: _ClassVar[int]
+    SURFACE_TRIANGLES_FIELD_NUMBER: _ClassVar[int]
     mesh_id: str
     name: str
     input_vertices: int
@@ -100,7 +115,8 @@ class MeshInfo(_message.Message):
     runnable: _containers.RepeatedScalarFieldContainer[_state_pb2.Stage]
     report_json: str
     memory_bytes: int
-    def __init__(self, mesh_id: _Optional[str] = ..., name: _Optional[str] = ..., input_vertices: _Optional[int] = ..., input_tets: _Optional[int] = ..., vertices: _Optional[int] = ..., tets: _Optional[int] = ..., boundary_facets: _Optional[int] = ..., split_tets: _Optional[int] = ..., topology: _Optional[_Union[_state_pb2.TopologySummary, _Mapping]] = ..., warnings: _Optional[_Iterable[str]] = ..., history: _Optional[_Iterable[_Union[_state_pb2.HistoryEntry, _Mapping]]] = ..., runnable: _Optional[_Iterable[_Union[_state_pb2.Stage, str]]] = ..., report_json: _Optional[str] = ..., memory_bytes: _Optional[int] = ...) -> None: ...
+    surface_triangles: int
+    def __init__(self, mesh_id: _Optional[str] = ..., name: _Optional[str] = ..., input_vertices: _Optional[int] = ..., input_tets: _Optional[int] = ..., vertices: _Optional[int] = ..., tets: _Optional[int] = ..., boundary_facets: _Optional[int] = ..., split_tets: _Optional[int] = ..., topology: _Optional[_Union[_state_pb2.TopologySummary, _Mapping]] = ..., warnings: _Optional[_Iterable[str]] = ..., history: _Optional[_Iterable[_Union[_state_pb2.HistoryEntry, _Mapping]]] = ..., runnable: _Optional[_Iterable[_Union[_state_pb2.Stage, str]]] = ..., report_json: _Optional[str] = ..., memory_bytes: _Optional[int] = ..., surface_triangles: _Optional[int] = ...) -> None: ...
 
 class ListMeshesRequest(_message.Message):
     __slots__ = ()

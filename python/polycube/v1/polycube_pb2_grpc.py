@@ -65,6 +65,11 @@ class PolycubeServiceStub:
                 request_serializer=polycube_dot_v1_dot_polycube__pb2.DeleteMeshRequest.SerializeToString,
                 response_deserializer=polycube_dot_v1_dot_polycube__pb2.DeleteMeshResponse.FromString,
                 _registered_method=True)
+        self.Tetrahedralize = channel.unary_unary(
+                '/polycube.v1.PolycubeService/Tetrahedralize',
+                request_serializer=polycube_dot_v1_dot_polycube__pb2.StageRequest.SerializeToString,
+                response_deserializer=polycube_dot_v1_dot_polycube__pb2.StageResult.FromString,
+                _registered_method=True)
         self.Cut = channel.unary_unary(
                 '/polycube.v1.PolycubeService/Cut',
                 request_serializer=polycube_dot_v1_dot_polycube__pb2.StageRequest.SerializeToString,
@@ -173,6 +178,16 @@ class PolycubeServiceServicer:
 
     def DeleteMesh(self, request, context):
         """Drops a resident mesh and its checkpoint.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def Tetrahedralize(self, request, context):
+        """Stage "tetrahedralize": fill a surface input (STL, OBJ, PLY, OFF) with
+        tets, by a plugin such as tetgen; a no-op for tet input. Parameters
+        edge_length (tet edge), hex_edge_length or hexes (the hex size asked
+        of quantize) set the tet size.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
@@ -307,6 +322,11 @@ def add_PolycubeServiceServicer_to_server(servicer, server):
                     servicer.DeleteMesh,
                     request_deserializer=polycube_dot_v1_dot_polycube__pb2.DeleteMeshRequest.FromString,
                     response_serializer=polycube_dot_v1_dot_polycube__pb2.DeleteMeshResponse.SerializeToString,
+            ),
+            'Tetrahedralize': grpc.unary_unary_rpc_method_handler(
+                    servicer.Tetrahedralize,
+                    request_deserializer=polycube_dot_v1_dot_polycube__pb2.StageRequest.FromString,
+                    response_serializer=polycube_dot_v1_dot_polycube__pb2.StageResult.SerializeToString,
             ),
             'Cut': grpc.unary_unary_rpc_method_handler(
                     servicer.Cut,
@@ -537,6 +557,33 @@ class PolycubeService:
             '/polycube.v1.PolycubeService/DeleteMesh',
             polycube_dot_v1_dot_polycube__pb2.DeleteMeshRequest.SerializeToString,
             polycube_dot_v1_dot_polycube__pb2.DeleteMeshResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def Tetrahedralize(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/polycube.v1.PolycubeService/Tetrahedralize',
+            polycube_dot_v1_dot_polycube__pb2.StageRequest.SerializeToString,
+            polycube_dot_v1_dot_polycube__pb2.StageResult.FromString,
             options,
             channel_credentials,
             insecure,

@@ -24,7 +24,7 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x17polycube/v1/state.proto\x12\x0bpolycube.v1\"r\n\x0bStageParams\x12\x34\n\x06values\x18\x01 \x03(\x0b\x32$.polycube.v1.StageParams.ValuesEntry\x1a-\n\x0bValuesEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\t:\x02\x38\x01\"`\n\x0fTopologySummary\x12\x12\n\ncomponents\x18\x01 \x01(\x04\x12\x1b\n\x13\x62oundary_components\x18\x02 \x01(\x04\x12\r\n\x05genus\x18\x03 \x01(\x03\x12\r\n\x05voids\x18\x04 \x01(\x04\"\xfe\x01\n\x0cPreparedMesh\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x16\n\x0einput_vertices\x18\x02 \x01(\x04\x12\x12\n\ninput_tets\x18\x03 \x01(\x04\x12\x11\n\tpositions\x18\x04 \x03(\x01\x12\x0c\n\x04tets\x18\x05 \x03(\x04\x12\x12\n\ntet_origin\x18\x06 \x03(\x04\x12\x12\n\nsplit_tets\x18\x07 \x01(\x04\x12\x10\n\x08warnings\x18\x08 \x03(\t\x12.\n\x08topology\x18\t \x01(\x0b\x32\x1c.polycube.v1.TopologySummary\x12\x13\n\x0bsplit_edges\x18\n \x01(\x04\x12\x14\n\x0csplit_facets\x18\x0b \x01(\x04\"4\n\x05\x43hart\x12\x14\n\x0ctet_vertices\x18\x01 \x03(\x04\x12\x15\n\rvertex_origin\x18\x02 \x03(\x04\"\x9c\x01\n\x03\x43ut\x12\x12\n\ncut_facets\x18\x01 \x03(\x04\x12\r\n\x05sides\x18\x02 \x03(\x04\x12\x10\n\x08patch_of\x18\x03 \x03(\x04\x12\x13\n\x0bpatch_count\x18\x04 \x01(\x04\x12\x11\n\tcut_edges\x18\x05 \x03(\x04\x12\x15\n\rcomplex_edges\x18\x06 \x03(\x04\x12!\n\x05\x63hart\x18\x07 \x01(\x0b\x32\x12.polycube.v1.Chart\"\x1d\n\x0bQuaternions\x12\x0e\n\x06values\x18\x01 \x03(\x01\"\x18\n\x06Labels\x12\x0e\n\x06values\x18\x01 \x03(\x11\"O\n\x10RoundingProgress\x12\x12\n\niterations\x18\x01 \x01(\x04\x12\x15\n\rlabel_changes\x18\x02 \x03(\r\x12\x10\n\x08\x63omplete\x18\x03 \x01(\x08\"3\n\nTransition\x12\x10\n\x08rotation\x18\x01 \x01(\r\x12\x13\n\x0btranslation\x18\x02 \x03(\x01\"6\n\x0bTransitions\x12\'\n\x06values\x18\x01 \x03(\x0b\x32\x17.polycube.v1.Transition\";\n\x03Map\x12\x11\n\tpositions\x18\x01 \x03(\x01\x12!\n\x05stage\x18\x02 \x01(\x0e\x32\x12.polycube.v1.Stage\"+\n\x07HexMesh\x12\x11\n\tpositions\x18\x01 \x03(\x01\x12\r\n\x05hexes\x18\x02 \x03(\x04\"I\n\x0cHistoryEntry\x12!\n\x05stage\x18\x01 \x01(\x0e\x32\x12.polycube.v1.Stage\x12\x16\n\x0eimplementation\x18\x02 \x01(\t\"\xb5\x03\n\rPipelineState\x12\'\n\x04mesh\x18\x01 \x01(\x0b\x32\x19.polycube.v1.PreparedMesh\x12\x1d\n\x03\x63ut\x18\x02 \x01(\x0b\x32\x10.polycube.v1.Cut\x12-\n\x0bquaternions\x18\x03 \x01(\x0b\x32\x18.polycube.v1.Quaternions\x12#\n\x06labels\x18\x04 \x01(\x0b\x32\x13.polycube.v1.Labels\x12/\n\x08rounding\x18\x05 \x01(\x0b\x32\x1d.polycube.v1.RoundingProgress\x12-\n\x0btransitions\x18\x06 \x01(\x0b\x32\x18.polycube.v1.Transitions\x12\x1d\n\x03map\x18\x07 \x01(\x0b\x32\x10.polycube.v1.Map\x12!\n\x03hex\x18\x08 \x01(\x0b\x32\x14.polycube.v1.HexMesh\x12*\n\x07history\x18\t \x03(\x0b\x32\x19.polycube.v1.HistoryEntry\x12\x13\n\x0breport_json\x18\n \x01(\t\x12%\n\x07raw_hex\x18\x0b \x01(\x0b\x32\x14.polycube.v1.HexMesh*\xc7\x01\n\x05Stage\x12\x15\n\x11STAGE_UNSPECIFIED\x10\x00\x12\r\n\tSTAGE_CUT\x10\x01\x12\x1a\n\x16STAGE_QUATERNION_FIELD\x10\x02\x12\x12\n\x0eSTAGE_ROUNDING\x10\x03\x12\x14\n\x10STAGE_HARD_ALIGN\x10\x04\x12\x12\n\x0eSTAGE_QUANTIZE\x10\x05\x12\x10\n\x0cSTAGE_REPAIR\x10\x06\x12\x15\n\x11STAGE_EXTRACT_HEX\x10\x07\x12\x15\n\x11STAGE_IMPROVE_HEX\x10\x08\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x17polycube/v1/state.proto\x12\x0bpolycube.v1\"r\n\x0bStageParams\x12\x34\n\x06values\x18\x01 \x03(\x0b\x32$.polycube.v1.StageParams.ValuesEntry\x1a-\n\x0bValuesEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\t:\x02\x38\x01\"`\n\x0fTopologySummary\x12\x12\n\ncomponents\x18\x01 \x01(\x04\x12\x1b\n\x13\x62oundary_components\x18\x02 \x01(\x04\x12\r\n\x05genus\x18\x03 \x01(\x03\x12\r\n\x05voids\x18\x04 \x01(\x04\"\x95\x02\n\x0cPreparedMesh\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x16\n\x0einput_vertices\x18\x02 \x01(\x04\x12\x12\n\ninput_tets\x18\x03 \x01(\x04\x12\x11\n\tpositions\x18\x04 \x03(\x01\x12\x0c\n\x04tets\x18\x05 \x03(\x04\x12\x12\n\ntet_origin\x18\x06 \x03(\x04\x12\x12\n\nsplit_tets\x18\x07 \x01(\x04\x12\x10\n\x08warnings\x18\x08 \x03(\t\x12.\n\x08topology\x18\t \x01(\x0b\x32\x1c.polycube.v1.TopologySummary\x12\x13\n\x0bsplit_edges\x18\n \x01(\x04\x12\x14\n\x0csplit_facets\x18\x0b \x01(\x04\x12\x15\n\rboundary_refs\x18\x0c \x03(\x12\"\x80\x01\n\x0bSurfaceMesh\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x11\n\tpositions\x18\x02 \x03(\x01\x12\x11\n\ttriangles\x18\x03 \x03(\x04\x12\x0c\n\x04refs\x18\x04 \x03(\x12\x12\r\n\x05lines\x18\x05 \x03(\x04\x12\x0e\n\x06shells\x18\x06 \x01(\x04\x12\x10\n\x08warnings\x18\x07 \x03(\t\"4\n\x05\x43hart\x12\x14\n\x0ctet_vertices\x18\x01 \x03(\x04\x12\x15\n\rvertex_origin\x18\x02 \x03(\x04\"\x9c\x01\n\x03\x43ut\x12\x12\n\ncut_facets\x18\x01 \x03(\x04\x12\r\n\x05sides\x18\x02 \x03(\x04\x12\x10\n\x08patch_of\x18\x03 \x03(\x04\x12\x13\n\x0bpatch_count\x18\x04 \x01(\x04\x12\x11\n\tcut_edges\x18\x05 \x03(\x04\x12\x15\n\rcomplex_edges\x18\x06 \x03(\x04\x12!\n\x05\x63hart\x18\x07 \x01(\x0b\x32\x12.polycube.v1.Chart\"\x1d\n\x0bQuaternions\x12\x0e\n\x06values\x18\x01 \x03(\x01\"\x18\n\x06Labels\x12\x0e\n\x06values\x18\x01 \x03(\x11\"O\n\x10RoundingProgress\x12\x12\n\niterations\x18\x01 \x01(\x04\x12\x15\n\rlabel_changes\x18\x02 \x03(\r\x12\x10\n\x08\x63omplete\x18\x03 \x01(\x08\"3\n\nTransition\x12\x10\n\x08rotation\x18\x01 \x01(\r\x12\x13\n\x0btranslation\x18\x02 \x03(\x01\"6\n\x0bTransitions\x12\'\n\x06values\x18\x01 \x03(\x0b\x32\x17.polycube.v1.Transition\";\n\x03Map\x12\x11\n\tpositions\x18\x01 \x03(\x01\x12!\n\x05stage\x18\x02 \x01(\x0e\x32\x12.polycube.v1.Stage\"\x8d\x01\n\x07HexMesh\x12\x11\n\tpositions\x18\x01 \x03(\x01\x12\r\n\x05hexes\x18\x02 \x03(\x04\x12\x16\n\x0e\x62oundary_faces\x18\x03 \x03(\x04\x12\x18\n\x10\x62oundary_patches\x18\x04 \x03(\r\x12\x17\n\x0f\x62oundary_labels\x18\x05 \x03(\r\x12\x15\n\rboundary_refs\x18\x06 \x03(\x12\"I\n\x0cHistoryEntry\x12!\n\x05stage\x18\x01 \x01(\x0e\x32\x12.polycube.v1.Stage\x12\x16\n\x0eimplementation\x18\x02 \x01(\t\"\xe0\x03\n\rPipelineState\x12\'\n\x04mesh\x18\x01 \x01(\x0b\x32\x19.polycube.v1.PreparedMesh\x12\x1d\n\x03\x63ut\x18\x02 \x01(\x0b\x32\x10.polycube.v1.Cut\x12-\n\x0bquaternions\x18\x03 \x01(\x0b\x32\x18.polycube.v1.Quaternions\x12#\n\x06labels\x18\x04 \x01(\x0b\x32\x13.polycube.v1.Labels\x12/\n\x08rounding\x18\x05 \x01(\x0b\x32\x1d.polycube.v1.RoundingProgress\x12-\n\x0btransitions\x18\x06 \x01(\x0b\x32\x18.polycube.v1.Transitions\x12\x1d\n\x03map\x18\x07 \x01(\x0b\x32\x10.polycube.v1.Map\x12!\n\x03hex\x18\x08 \x01(\x0b\x32\x14.polycube.v1.HexMesh\x12*\n\x07history\x18\t \x03(\x0b\x32\x19.polycube.v1.HistoryEntry\x12\x13\n\x0breport_json\x18\n \x01(\t\x12%\n\x07raw_hex\x18\x0b \x01(\x0b\x32\x14.polycube.v1.HexMesh\x12)\n\x07surface\x18\x0c \x01(\x0b\x32\x18.polycube.v1.SurfaceMesh*\xe1\x01\n\x05Stage\x12\x15\n\x11STAGE_UNSPECIFIED\x10\x00\x12\r\n\tSTAGE_CUT\x10\x01\x12\x1a\n\x16STAGE_QUATERNION_FIELD\x10\x02\x12\x12\n\x0eSTAGE_ROUNDING\x10\x03\x12\x14\n\x10STAGE_HARD_ALIGN\x10\x04\x12\x12\n\x0eSTAGE_QUANTIZE\x10\x05\x12\x10\n\x0cSTAGE_REPAIR\x10\x06\x12\x15\n\x11STAGE_EXTRACT_HEX\x10\x07\x12\x15\n\x11STAGE_IMPROVE_HEX\x10\x08\x12\x18\n\x14STAGE_TETRAHEDRALIZE\x10\tb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -33,8 +33,8 @@ if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_STAGEPARAMS_VALUESENTRY']._loaded_options = None
   _globals['_STAGEPARAMS_VALUESENTRY']._serialized_options = b'8\001'
-  _globals['_STAGE']._serialized_start=1593
-  _globals['_STAGE']._serialized_end=1792
+  _globals['_STAGE']._serialized_start=1889
+  _globals['_STAGE']._serialized_end=2114
   _globals['_STAGEPARAMS']._serialized_start=40
   _globals['_STAGEPARAMS']._serialized_end=154
   _globals['_STAGEPARAMS_VALUESENTRY']._serialized_start=109
@@ -42,27 +42,29 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_TOPOLOGYSUMMARY']._serialized_start=156
   _globals['_TOPOLOGYSUMMARY']._serialized_end=252
   _globals['_PREPAREDMESH']._serialized_start=255
-  _globals['_PREPAREDMESH']._serialized_end=509
-  _globals['_CHART']._serialized_start=511
-  _globals['_CHART']._serialized_end=563
-  _globals['_CUT']._serialized_start=566
-  _globals['_CUT']._serialized_end=722
-  _globals['_QUATERNIONS']._serialized_start=724
-  _globals['_QUATERNIONS']._serialized_end=753
-  _globals['_LABELS']._serialized_start=755
-  _globals['_LABELS']._serialized_end=779
-  _globals['_ROUNDINGPROGRESS']._serialized_start=781
-  _globals['_ROUNDINGPROGRESS']._serialized_end=860
-  _globals['_TRANSITION']._serialized_start=862
-  _globals['_TRANSITION']._serialized_end=913
-  _globals['_TRANSITIONS']._serialized_start=915
-  _globals['_TRANSITIONS']._serialized_end=969
-  _globals['_MAP']._serialized_start=971
-  _globals['_MAP']._serialized_end=1030
-  _globals['_HEXMESH']._serialized_start=1032
-  _globals['_HEXMESH']._serialized_end=1075
-  _globals['_HISTORYENTRY']._serialized_start=1077
-  _globals['_HISTORYENTRY']._serialized_end=1150
-  _globals['_PIPELINESTATE']._serialized_start=1153
-  _globals['_PIPELINESTATE']._serialized_end=1590
+  _globals['_PREPAREDMESH']._serialized_end=532
+  _globals['_SURFACEMESH']._serialized_start=535
+  _globals['_SURFACEMESH']._serialized_end=663
+  _globals['_CHART']._serialized_start=665
+  _globals['_CHART']._serialized_end=717
+  _globals['_CUT']._serialized_start=720
+  _globals['_CUT']._serialized_end=876
+  _globals['_QUATERNIONS']._serialized_start=878
+  _globals['_QUATERNIONS']._serialized_end=907
+  _globals['_LABELS']._serialized_start=909
+  _globals['_LABELS']._serialized_end=933
+  _globals['_ROUNDINGPROGRESS']._serialized_start=935
+  _globals['_ROUNDINGPROGRESS']._serialized_end=1014
+  _globals['_TRANSITION']._serialized_start=1016
+  _globals['_TRANSITION']._serialized_end=1067
+  _globals['_TRANSITIONS']._serialized_start=1069
+  _globals['_TRANSITIONS']._serialized_end=1123
+  _globals['_MAP']._serialized_start=1125
+  _globals['_MAP']._serialized_end=1184
+  _globals['_HEXMESH']._serialized_start=1187
+  _globals['_HEXMESH']._serialized_end=1328
+  _globals['_HISTORYENTRY']._serialized_start=1330
+  _globals['_HISTORYENTRY']._serialized_end=1403
+  _globals['_PIPELINESTATE']._serialized_start=1406
+  _globals['_PIPELINESTATE']._serialized_end=1886
 # @@protoc_insertion_point(module_scope)

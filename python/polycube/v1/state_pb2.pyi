@@ -18,6 +18,7 @@ class Stage(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     STAGE_REPAIR: _ClassVar[Stage]
     STAGE_EXTRACT_HEX: _ClassVar[Stage]
     STAGE_IMPROVE_HEX: _ClassVar[Stage]
+    STAGE_TETRAHEDRALIZE: _ClassVar[Stage]
 STAGE_UNSPECIFIED: Stage
 STAGE_CUT: Stage
 STAGE_QUATERNION_FIELD: Stage
@@ -27,6 +28,7 @@ STAGE_QUANTIZE: Stage
 STAGE_REPAIR: Stage
 STAGE_EXTRACT_HEX: Stage
 STAGE_IMPROVE_HEX: Stage
+STAGE_TETRAHEDRALIZE: Stage
 
 class StageParams(_message.Message):
     __slots__ = ("values",)
@@ -54,7 +56,7 @@ class TopologySummary(_message.Message):
     def __init__(self, components: _Optional[int] = ..., boundary_components: _Optional[int] = ..., genus: _Optional[int] = ..., voids: _Optional[int] = ...) -> None: ...
 
 class PreparedMesh(_message.Message):
-    __slots__ = ("name", "input_vertices", "input_tets", "positions", "tets", "tet_origin", "split_tets", "warnings", "topology", "split_edges", "split_facets")
+    __slots__ = ("name", "input_vertices", "input_tets", "positions", "tets", "tet_origin", "split_tets", "warnings", "topology", "split_edges", "split_facets", "boundary_refs")
     NAME_FIELD_NUMBER: _ClassVar[int]
     INPUT_VERTICES_FIELD_NUMBER: _ClassVar[int]
     INPUT_TETS_FIELD_NUMBER: _ClassVar[int]
@@ -66,6 +68,7 @@ class PreparedMesh(_message.Message):
     TOPOLOGY_FIELD_NUMBER: _ClassVar[int]
     SPLIT_EDGES_FIELD_NUMBER: _ClassVar[int]
     SPLIT_FACETS_FIELD_NUMBER: _ClassVar[int]
+    BOUNDARY_REFS_FIELD_NUMBER: _ClassVar[int]
     name: str
     input_vertices: int
     input_tets: int
@@ -77,7 +80,26 @@ class PreparedMesh(_message.Message):
     topology: TopologySummary
     split_edges: int
     split_facets: int
-    def __init__(self, name: _Optional[str] = ..., input_vertices: _Optional[int] = ..., input_tets: _Optional[int] = ..., positions: _Optional[_Iterable[float]] = ..., tets: _Optional[_Iterable[int]] = ..., tet_origin: _Optional[_Iterable[int]] = ..., split_tets: _Optional[int] = ..., warnings: _Optional[_Iterable[str]] = ..., topology: _Optional[_Union[TopologySummary, _Mapping]] = ..., split_edges: _Optional[int] = ..., split_facets: _Optional[int] = ...) -> None: ...
+    boundary_refs: _containers.RepeatedScalarFieldContainer[int]
+    def __init__(self, name: _Optional[str] = ..., input_vertices: _Optional[int] = ..., input_tets: _Optional[int] = ..., positions: _Optional[_Iterable[float]] = ..., tets: _Optional[_Iterable[int]] = ..., tet_origin: _Optional[_Iterable[int]] = ..., split_tets: _Optional[int] = ..., warnings: _Optional[_Iterable[str]] = ..., topology: _Optional[_Union[TopologySummary, _Mapping]] = ..., split_edges: _Optional[int] = ..., split_facets: _Optional[int] = ..., boundary_refs: _Optional[_Iterable[int]] = ...) -> None: ...
+
+class SurfaceMesh(_message.Message):
+    __slots__ = ("name", "positions", "triangles", "refs", "lines", "shells", "warnings")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    POSITIONS_FIELD_NUMBER: _ClassVar[int]
+    TRIANGLES_FIELD_NUMBER: _ClassVar[int]
+    REFS_FIELD_NUMBER: _ClassVar[int]
+    LINES_FIELD_NUMBER: _ClassVar[int]
+    SHELLS_FIELD_NUMBER: _ClassVar[int]
+    WARNINGS_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    positions: _containers.RepeatedScalarFieldContainer[float]
+    triangles: _containers.RepeatedScalarFieldContainer[int]
+    refs: _containers.RepeatedScalarFieldContainer[int]
+    lines: _containers.RepeatedScalarFieldContainer[int]
+    shells: int
+    warnings: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, name: _Optional[str] = ..., positions: _Optional[_Iterable[float]] = ..., triangles: _Optional[_Iterable[int]] = ..., refs: _Optional[_Iterable[int]] = ..., lines: _Optional[_Iterable[int]] = ..., shells: _Optional[int] = ..., warnings: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class Chart(_message.Message):
     __slots__ = ("tet_vertices", "vertex_origin")
@@ -150,12 +172,20 @@ class Map(_message.Message):
     def __init__(self, positions: _Optional[_Iterable[float]] = ..., stage: _Optional[_Union[Stage, str]] = ...) -> None: ...
 
 class HexMesh(_message.Message):
-    __slots__ = ("positions", "hexes")
+    __slots__ = ("positions", "hexes", "boundary_faces", "boundary_patches", "boundary_labels", "boundary_refs")
     POSITIONS_FIELD_NUMBER: _ClassVar[int]
     HEXES_FIELD_NUMBER: _ClassVar[int]
+    BOUNDARY_FACES_FIELD_NUMBER: _ClassVar[int]
+    BOUNDARY_PATCHES_FIELD_NUMBER: _ClassVar[int]
+    BOUNDARY_LABELS_FIELD_NUMBER: _ClassVar[int]
+    BOUNDARY_REFS_FIELD_NUMBER: _ClassVar[int]
     positions: _containers.RepeatedScalarFieldContainer[float]
     hexes: _containers.RepeatedScalarFieldContainer[int]
-    def __init__(self, positions: _Optional[_Iterable[float]] = ..., hexes: _Optional[_Iterable[int]] = ...) -> None: ...
+    boundary_faces: _containers.RepeatedScalarFieldContainer[int]
+    boundary_patches: _containers.RepeatedScalarFieldContainer[int]
+    boundary_labels: _containers.RepeatedScalarFieldContainer[int]
+    boundary_refs: _containers.RepeatedScalarFieldContainer[int]
+    def __init__(self, positions: _Optional[_Iterable[float]] = ..., hexes: _Optional[_Iterable[int]] = ..., boundary_faces: _Optional[_Iterable[int]] = ..., boundary_patches: _Optional[_Iterable[int]] = ..., boundary_labels: _Optional[_Iterable[int]] = ..., boundary_refs: _Optional[_Iterable[int]] = ...) -> None: ...
 
 class HistoryEntry(_message.Message):
     __slots__ = ("stage", "implementation")
@@ -166,7 +196,7 @@ class HistoryEntry(_message.Message):
     def __init__(self, stage: _Optional[_Union[Stage, str]] = ..., implementation: _Optional[str] = ...) -> None: ...
 
 class PipelineState(_message.Message):
-    __slots__ = ("mesh", "cut", "quaternions", "labels", "rounding", "transitions", "map", "hex", "history", "report_json", "raw_hex")
+    __slots__ = ("mesh", "cut", "quaternions", "labels", "rounding", "transitions", "map", "hex", "history", "report_json", "raw_hex", "surface")
     MESH_FIELD_NUMBER: _ClassVar[int]
     CUT_FIELD_NUMBER: _ClassVar[int]
     QUATERNIONS_FIELD_NUMBER: _ClassVar[int]
@@ -178,6 +208,7 @@ class PipelineState(_message.Message):
     HISTORY_FIELD_NUMBER: _ClassVar[int]
     REPORT_JSON_FIELD_NUMBER: _ClassVar[int]
     RAW_HEX_FIELD_NUMBER: _ClassVar[int]
+    SURFACE_FIELD_NUMBER: _ClassVar[int]
     mesh: PreparedMesh
     cut: Cut
     quaternions: Quaternions
@@ -189,4 +220,5 @@ class PipelineState(_message.Message):
     history: _containers.RepeatedCompositeFieldContainer[HistoryEntry]
     report_json: str
     raw_hex: HexMesh
-    def __init__(self, mesh: _Optional[_Union[PreparedMesh, _Mapping]] = ..., cut: _Optional[_Union[Cut, _Mapping]] = ..., quaternions: _Optional[_Union[Quaternions, _Mapping]] = ..., labels: _Optional[_Union[Labels, _Mapping]] = ..., rounding: _Optional[_Union[RoundingProgress, _Mapping]] = ..., transitions: _Optional[_Union[Transitions, _Mapping]] = ..., map: _Optional[_Union[Map, _Mapping]] = ..., hex: _Optional[_Union[HexMesh, _Mapping]] = ..., history: _Optional[_Iterable[_Union[HistoryEntry, _Mapping]]] = ..., report_json: _Optional[str] = ..., raw_hex: _Optional[_Union[HexMesh, _Mapping]] = ...) -> None: ...
+    surface: SurfaceMesh
+    def __init__(self, mesh: _Optional[_Union[PreparedMesh, _Mapping]] = ..., cut: _Optional[_Union[Cut, _Mapping]] = ..., quaternions: _Optional[_Union[Quaternions, _Mapping]] = ..., labels: _Optional[_Union[Labels, _Mapping]] = ..., rounding: _Optional[_Union[RoundingProgress, _Mapping]] = ..., transitions: _Optional[_Union[Transitions, _Mapping]] = ..., map: _Optional[_Union[Map, _Mapping]] = ..., hex: _Optional[_Union[HexMesh, _Mapping]] = ..., history: _Optional[_Iterable[_Union[HistoryEntry, _Mapping]]] = ..., report_json: _Optional[str] = ..., raw_hex: _Optional[_Union[HexMesh, _Mapping]] = ..., surface: _Optional[_Union[SurfaceMesh, _Mapping]] = ...) -> None: ...

@@ -10,6 +10,7 @@ use polycube_pipeline::{Registry, Stage};
 /// Every built-in implementation; the first of each stage is its default.
 pub fn builtin_registry() -> Registry {
     let builtins: Vec<Arc<dyn Stage>> = vec![
+        Arc::new(polycube_pipeline::tetrahedralize::TetInput),
         Arc::new(polycube_cut::SpanningTreeCut),
         Arc::new(polycube_soft_align::IntrinsicField),
         Arc::new(polycube_soft_align::SuccessiveRounding),
@@ -43,6 +44,7 @@ mod tests {
         assert_eq!(
             defaults,
             [
+                (StageKind::Tetrahedralize, "tet-input"),
                 (StageKind::Cut, "spanning-tree"),
                 (StageKind::QuaternionField, "intrinsic"),
                 (StageKind::Rounding, "successive"),

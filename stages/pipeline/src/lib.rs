@@ -9,6 +9,7 @@ pub mod registry;
 pub mod runner;
 pub mod stage;
 pub mod state;
+pub mod tetrahedralize;
 
 pub use axis::Axis;
 pub use cube_rotation::CubeRotation;
@@ -18,4 +19,6 @@ pub use runner::{check_order, run_stage};
 pub use stage::{
     Origin, Params, Progress, RunContext, Stage, StageCache, StageError, StageInfo, StageKind,
 };
-pub use state::{Chart, Cut, PipelineState, RoundingProgress, Transition, model_report};
+pub use state::{
+    Chart, Cut, PipelineState, RoundingProgress, Transition, model_report, surface_report,
+};

@@ -11,7 +11,9 @@ impl StageKind {
     pub fn requires(self) -> Option<StageKind> {
         use StageKind::*;
         match self {
-            Cut => None,
+            // The cut needs a tet mesh, not the tetrahedralize stage: a tet
+            // input has one from the start ([`check_order`] refuses a surface).
+            Tetrahedralize | Cut => None,
             QuaternionField => Some(Cut),
             Rounding => Some(QuaternionField),
             HardAlign => Some(Rounding),
@@ -26,6 +28,7 @@ impl StageKind {
     pub fn rpc_name(self) -> &'static str {
         use StageKind::*;
         match self {
+            Tetrahedralize => "Tetrahedralize",
             Cut => "Cut",
             QuaternionField => "SolveQuaternionField",
             Rounding => "RunRounding",
@@ -40,6 +43,14 @@ impl StageKind {
 
 /// Checks that `kind` may run on `state` now.
 pub fn check_order(state: &PipelineState, kind: StageKind) -> Result<(), StageError> {
+    if kind != StageKind::Tetrahedralize && state.mesh.is_empty() {
+        return Err(StageError::Precondition(format!(
+            "stage {} needs a tet mesh, but {} is a surface: run {} first (a tetrahedralize plugin, e.g. tetgen)",
+            kind.name(),
+            state.mesh.name,
+            StageKind::Tetrahedralize.rpc_name()
+        )));
+    }
     if kind == StageKind::Cut {
         state
             .mesh
@@ -123,6 +134,7 @@ pub fn run_stage(
 pub fn timing_key(kind: StageKind) -> &'static str {
     use StageKind::*;
     match kind {
+        Tetrahedralize => "tetrahedralize",
         Cut => "cut",
         QuaternionField | Rounding => "stage1",
         HardAlign => "stage2",

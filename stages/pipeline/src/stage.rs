@@ -11,6 +11,8 @@ use crate::state::PipelineState;
 /// The stages of the pipeline, in the order they run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum StageKind {
+    /// A surface input (STL, OBJ, PLY, OFF) filled with tets; a no-op for tet input.
+    Tetrahedralize,
     /// Sec. 7.1: cut into one simply-connected chart.
     Cut,
     /// Sec. 5.1-5.3: quaternion field and Poisson map for the current labels.
@@ -31,7 +33,8 @@ pub enum StageKind {
 
 impl StageKind {
     /// All stages in pipeline order.
-    pub const ALL: [StageKind; 8] = [
+    pub const ALL: [StageKind; 9] = [
+        StageKind::Tetrahedralize,
         StageKind::Cut,
         StageKind::QuaternionField,
         StageKind::Rounding,
@@ -45,6 +48,7 @@ impl StageKind {
     /// The name used on the command line, in the protobuf and by plugins.
     pub fn name(self) -> &'static str {
         match self {
+            StageKind::Tetrahedralize => "tetrahedralize",
             StageKind::Cut => "cut",
             StageKind::QuaternionField => "quaternion_field",
             StageKind::Rounding => "rounding",
@@ -63,7 +67,8 @@ impl StageKind {
 
     /// The report sections this stage and the later ones write.
     pub fn report_sections_from(self) -> &'static [&'static str] {
-        const SECTIONS: [&str; 7] = [
+        const SECTIONS: [&str; 8] = [
+            "tetrahedralize",
             "cut",
             "labeling",
             "alignment",
@@ -73,13 +78,14 @@ impl StageKind {
             "improve_hex",
         ];
         let first = match self {
-            StageKind::Cut => 0,
-            StageKind::QuaternionField | StageKind::Rounding => 1,
-            StageKind::HardAlign => 2,
-            StageKind::Quantize => 3,
-            StageKind::Repair => 4,
-            StageKind::ExtractHex => 5,
-            StageKind::ImproveHex => 6,
+            StageKind::Tetrahedralize => 0,
+            StageKind::Cut => 1,
+            StageKind::QuaternionField | StageKind::Rounding => 2,
+            StageKind::HardAlign => 3,
+            StageKind::Quantize => 4,
+            StageKind::Repair => 5,
+            StageKind::ExtractHex => 6,
+            StageKind::ImproveHex => 7,
         };
         &SECTIONS[first..]
     }

@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use serde_json::Value;
 
-use polycube_mesh::{HexMesh, PreparedMesh, Vec3};
+use polycube_mesh::{HexMesh, PreparedMesh, SurfaceMesh, Vec3};
 
 use crate::axis::Axis;
 use crate::cube_rotation::CubeRotation;
@@ -104,7 +104,11 @@ pub struct RoundingProgress {
 /// stands unchanged.
 #[derive(Debug, Clone)]
 pub struct PipelineState {
-    /// The input, validated and split; never changes.
+    /// The input surface, when the file was one (STL, OBJ, PLY, OFF); never changes.
+    pub surface: Option<Arc<SurfaceMesh>>,
+    /// The tet mesh, validated and split: the input itself, or what
+    /// `tetrahedralize` made of the surface (the empty placeholder
+    /// [`PreparedMesh::empty`] until then). Only `tetrahedralize` changes it.
     pub mesh: Arc<PreparedMesh>,
     /// The cut and the cut-open vertex indexing.
     pub cut: Option<Arc<Cut>>,
@@ -135,6 +139,7 @@ impl PipelineState {
     /// A fresh state for a loaded mesh, with its `model` report section.
     pub fn new(mesh: Arc<PreparedMesh>) -> Self {
         let mut state = PipelineState {
+            surface: None,
             mesh,
             cut: None,
             quaternions: None,
@@ -151,6 +156,17 @@ impl PipelineState {
         state
             .report
             .insert("model".into(), model_report(&state.mesh));
+        state
+    }
+
+    /// A fresh state for a loaded surface, with its `model` report section;
+    /// `tetrahedralize` fills it with tets.
+    pub fn new_surface(surface: Arc<SurfaceMesh>) -> Self {
+        let mut state = PipelineState::new(Arc::new(PreparedMesh::empty(&surface.name)));
+        state
+            .report
+            .insert("model".into(), surface_report(&surface));
+        state.surface = Some(surface);
         state
     }
 
@@ -182,6 +198,12 @@ impl PipelineState {
     pub fn invalidate_from(&mut self, kind: StageKind) {
         use StageKind::*;
         self.history.retain(|(k, _)| *k < kind);
+        if kind <= Tetrahedralize
+            && let Some(surface) = &self.surface
+        {
+            self.mesh = Arc::new(PreparedMesh::empty(&surface.name));
+            self.report.insert("model".into(), surface_report(surface));
+        }
         if kind <= Cut {
             self.cut = None;
         }
@@ -226,6 +248,20 @@ impl PipelineState {
     pub fn boundary_facet_count(&self) -> usize {
         self.mesh.mesh().conn().boundary.len()
     }
+}
+
+/// The `model` section of a surface input before it is tetrahedralized.
+pub fn surface_report(surface: &SurfaceMesh) -> Value {
+    serde_json::json!({
+        "name": surface.name,
+        "input": "surface",
+        "surface_vertices": surface.positions.len(),
+        "surface_triangles": surface.triangles.len(),
+        "surface_shells": surface.shells,
+        "volume": surface.volume(),
+        "area": surface.area(),
+        "warnings": surface.warnings,
+    })
 }
 
 /// The `model` section of the report.

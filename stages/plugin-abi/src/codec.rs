@@ -55,9 +55,25 @@ pub fn decode_state_reusing(
     polycube_proto::state_from_proto_with_mesh(message, mesh).map_err(|e| e.to_string())
 }
 
+/// Decodes the answer of a `tetrahedralize` plugin: it carries the new mesh
+/// (decoded and validated like an upload), or none when the input was a tet
+/// mesh it passed through.
+pub fn decode_tetrahedralize_answer(
+    bytes: &[u8],
+    mesh: &Arc<PreparedMesh>,
+) -> Result<PipelineState, String> {
+    let message = pb::PipelineState::decode(bytes)
+        .map_err(|e| format!("not a PipelineState message: {e}"))?;
+    if message.mesh.is_some() {
+        polycube_proto::state_from_proto(message).map_err(|e| e.to_string())
+    } else {
+        polycube_proto::state_from_proto_with_mesh(message, mesh.clone()).map_err(|e| e.to_string())
+    }
+}
+
 /// Decodes a plugin's answer on the host's `mesh`. A mesh the answer carries
-/// anyway must have exactly the positions and tets of `mesh`: no stage may
-/// change the mesh.
+/// anyway must have exactly the positions and tets of `mesh`: no stage but
+/// `tetrahedralize` may change the mesh.
 pub fn decode_answer(bytes: &[u8], mesh: &Arc<PreparedMesh>) -> Result<PipelineState, String> {
     let mut message = pb::PipelineState::decode(bytes)
         .map_err(|e| format!("not a PipelineState message: {e}"))?;

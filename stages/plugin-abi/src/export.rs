@@ -286,7 +286,8 @@ unsafe extern "C" fn run_entry(
 }
 
 /// Decodes, runs the stage through an ordinary `RunContext` and encodes the
-/// answer without the mesh, which the host keeps.
+/// answer without the mesh, which the host keeps (with it, when a
+/// tetrahedralize stage made a new one).
 fn run_decoded(
     slot: &Slot,
     context: &mut Context,
@@ -312,7 +313,14 @@ fn run_decoded(
     if cancelled.load(Ordering::Relaxed) {
         return Err(StageError::Cancelled);
     }
-    Ok(codec::encode_state_without_mesh(&next))
+    // A tetrahedralizer's answer is its new mesh; any other stage's mesh is
+    // the host's already.
+    if slot.stage.info().kind == StageKind::Tetrahedralize && !Arc::ptr_eq(&next.mesh, &state.mesh)
+    {
+        Ok(codec::encode_state(&next))
+    } else {
+        Ok(codec::encode_state_without_mesh(&next))
+    }
 }
 
 /// The host's progress callback, shareable with the stage's worker threads.

@@ -162,7 +162,12 @@ impl Stage for PluginStage {
         if status != ffi::STATUS_OK {
             return Err(self.error(status, &answer, "running"));
         }
-        let next = codec::decode_answer(&answer, &state.mesh)
+        let decoded = if self.info.kind == polycube_pipeline::StageKind::Tetrahedralize {
+            codec::decode_tetrahedralize_answer(&answer, &state.mesh)
+        } else {
+            codec::decode_answer(&answer, &state.mesh)
+        };
+        let next = decoded
             .map_err(|e| self.error(ffi::STATUS_FAILED, e.as_bytes(), "with an invalid answer"))?;
         check_answer(self.info.kind, state, next)
             .map_err(|e| self.error(ffi::STATUS_FAILED, e.as_bytes(), "with an invalid answer"))

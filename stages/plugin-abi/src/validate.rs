@@ -1,7 +1,9 @@
 //! What the host accepts from a plugin's answer beyond what decoding checks
 //! (lengths, indices, finite numbers): a stage writes only its own results.
-//! The mesh, the cut (unless the stage is the cut), the history and the other
-//! stages' report sections come back exactly as they were sent.
+//! The mesh (unless the stage is tetrahedralize), the input surface, the cut
+//! (unless the stage is the cut), the history and the other stages' report
+//! sections come back exactly as they were sent; the `model` section of a
+//! new mesh is rebuilt by the host.
 
 use polycube_pipeline::{PipelineState, StageKind};
 
@@ -13,8 +15,21 @@ pub fn check_answer(
     input: &PipelineState,
     mut next: PipelineState,
 ) -> Result<PipelineState, String> {
-    if !std::sync::Arc::ptr_eq(&next.mesh, &input.mesh) {
+    let new_mesh = !std::sync::Arc::ptr_eq(&next.mesh, &input.mesh);
+    if new_mesh && kind != StageKind::Tetrahedralize {
         return Err("its state is not on the mesh it was given".into());
+    }
+    if next.surface != input.surface {
+        return Err("it changed the input surface, which no stage may do".into());
+    }
+    next.surface = input.surface.clone();
+    if kind == StageKind::Tetrahedralize && input.surface.is_some() && next.mesh.is_empty() {
+        return Err("a tetrahedralize stage must return a tet mesh for a surface input".into());
+    }
+    if kind == StageKind::Tetrahedralize && input.surface.is_none() && new_mesh {
+        return Err(
+            "it replaced a tet input's mesh; tetrahedralize passes tet meshes through".into(),
+        );
     }
     if kind != StageKind::Cut {
         if next.cut.as_deref() != input.cut.as_deref() {
@@ -63,6 +78,12 @@ pub fn check_answer(
                 report.remove(own);
             }
         }
+    }
+    if new_mesh {
+        report.insert(
+            "model".into(),
+            polycube_pipeline::tetrahedralize::model_section(&next),
+        );
     }
     next.report = report;
     Ok(next)
