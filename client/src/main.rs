@@ -89,11 +89,11 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Export an artifact (labels, domain, hex, report, input, state) of a mesh. Prints the path written.
+    /// Export an artifact (labels, domain, hex, report, input, state; input-png, domain-png, hex-png, report-html) of a mesh. Prints the path written.
     Export {
         /// The resident mesh.
         mesh_id: String,
-        /// labels, domain, hex, report, input or state.
+        /// labels, domain, hex, report, input, state, input-png, domain-png, hex-png or report-html.
         artifact: String,
         /// medit, vtk or vtu; for hex also msh (Gmsh 4.1), msh-binary or inp (Abaqus).
         #[arg(long, default_value = "medit")]

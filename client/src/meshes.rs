@@ -139,11 +139,15 @@ pub fn artifact(name: &str) -> anyhow::Result<Artifact> {
         "report" => Artifact::Report,
         "input" => Artifact::Input,
         "state" => Artifact::State,
+        "input-png" => Artifact::InputPng,
+        "domain-png" => Artifact::DomainPng,
+        "hex-png" => Artifact::HexPng,
+        "report-html" => Artifact::ReportHtml,
         _ => {
             return Err(Failure::new(
                 crate::exit::USAGE,
                 format!(
-                    "unknown artifact {name:?}: use labels, domain, hex, report, input or state"
+                    "unknown artifact {name:?}: use labels, domain, hex, report, input, state, input-png, domain-png, hex-png or report-html"
                 ),
             )
             .into());

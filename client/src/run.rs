@@ -363,6 +363,26 @@ async fn write_outputs(
             }
         }
     }
+    // Pictures and the page, made by the daemon so remote clients get them too.
+    for (artifact, file) in [
+        (Artifact::InputPng, "input.png"),
+        (Artifact::DomainPng, "domain.png"),
+        (Artifact::HexPng, "hex.png"),
+        (Artifact::ReportHtml, "report.html"),
+    ] {
+        match meshes::fetch(client, mesh_id, artifact, MeshFormat::Unspecified).await {
+            Ok((_, bytes)) => {
+                let path = out.join(file);
+                std::fs::write(&path, &bytes)
+                    .with_context(|| format!("writing {}", path.display()))?;
+                println!("{}", path.display());
+            }
+            Err(s) if s.code() == Code::FailedPrecondition => {
+                eprintln!("no {file}: {}", s.message());
+            }
+            Err(s) => return Err(s.into()),
+        }
+    }
     // The histograms are measured on the Medit file; fetch it when the
     // user chose other hex formats.
     if !hex_formats.contains(&MeshFormat::Medit)

@@ -11,6 +11,9 @@ use polycube_mesh::io::{
 };
 use polycube_pipeline::{PipelineState, StageKind};
 use polycube_proto::pb::{self, Artifact, MeshFormat};
+use polycube_render::{
+    RenderError, Scene, domain_scene, hex_scene, input_scene, render_png, report_html,
+};
 use prost::Message;
 use tonic::Status;
 
@@ -41,7 +44,11 @@ pub fn artifact_file(
         format,
         MeshFormat::Msh | MeshFormat::MshBinary | MeshFormat::Inp
     );
-    if solver_format && !matches!(artifact, Artifact::Hex | Artifact::Report | Artifact::State) {
+    let mesh_artifact = matches!(
+        artifact,
+        Artifact::Labels | Artifact::Domain | Artifact::Input | Artifact::Unspecified
+    );
+    if solver_format && mesh_artifact {
         return Err(Status::invalid_argument(format!(
             "{} is written for the hex mesh only; export this artifact as medit, vtk or vtu",
             format.as_str_name()
@@ -53,6 +60,39 @@ pub fn artifact_file(
         Artifact::Report => {
             let text = serde_json::to_string_pretty(&state.report).unwrap_or_else(|_| "{}".into());
             Ok((format!("{stem}.report.json"), text.into_bytes()))
+        }
+        Artifact::InputPng => Ok((format!("{stem}.input.png"), png(&input_scene(state))?)),
+        Artifact::DomainPng => {
+            let scene = domain_scene(state).ok_or_else(|| {
+                Status::failed_precondition(
+                    "the polycube domain needs the map f: run SolveQuaternionField first",
+                )
+            })?;
+            Ok((format!("{stem}.domain.png"), png(&scene)?))
+        }
+        Artifact::HexPng => {
+            let hex = state.hex.as_ref().ok_or_else(|| {
+                Status::failed_precondition(format!(
+                    "there is no hex mesh yet: run {} first",
+                    StageKind::ExtractHex.rpc_name()
+                ))
+            })?;
+            Ok((format!("{stem}.hex.png"), png(&hex_scene(hex))?))
+        }
+        Artifact::ReportHtml => {
+            let mut pictures = vec![("input, coloured by label", png(&input_scene(state))?)];
+            if let Some(scene) = domain_scene(state) {
+                pictures.push(("polycube domain", png(&scene)?));
+            }
+            if let Some(hex) = &state.hex {
+                pictures.push((
+                    "hex mesh, cut away, by scaled Jacobian",
+                    png(&hex_scene(hex))?,
+                ));
+            }
+            let report = serde_json::Value::Object(state.report.clone().into_iter().collect());
+            let html = report_html(&state.mesh.name, &pictures, state.hex.as_deref(), &report);
+            Ok((format!("{stem}.report.html"), html.into_bytes()))
         }
         Artifact::State => Ok((
             format!("{stem}.state.pb"),
@@ -202,6 +242,16 @@ fn boundary_arrays(
             DataArray::int("reference", boundary.iter().map(|b| b.reference).collect()),
         ],
     }
+}
+
+/// The renders' size: large enough to see hexes, small enough to be quick.
+const PNG_SIZE: (u32, u32) = (960, 720);
+
+fn png(scene: &Scene) -> Result<Vec<u8>, Status> {
+    render_png(scene, PNG_SIZE.0, PNG_SIZE.1).map_err(|e| match e {
+        RenderError::Empty(_) => Status::failed_precondition(e.to_string()),
+        _ => Status::internal(e.to_string()),
+    })
 }
 
 fn require_labels(state: &PipelineState) -> Result<Vec<Option<polycube_pipeline::Axis>>, Status> {

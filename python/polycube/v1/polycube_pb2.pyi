@@ -31,6 +31,10 @@ class Artifact(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     ARTIFACT_REPORT: _ClassVar[Artifact]
     ARTIFACT_INPUT: _ClassVar[Artifact]
     ARTIFACT_STATE: _ClassVar[Artifact]
+    ARTIFACT_INPUT_PNG: _ClassVar[Artifact]
+    ARTIFACT_DOMAIN_PNG: _ClassVar[Artifact]
+    ARTIFACT_HEX_PNG: _ClassVar[Artifact]
+    ARTIFACT_REPORT_HTML: _ClassVar[Artifact]
 MESH_FORMAT_UNSPECIFIED: MeshFormat
 MESH_FORMAT_MEDIT: MeshFormat
 MESH_FORMAT_VTK: MeshFormat
@@ -49,6 +53,10 @@ ARTIFACT_HEX: Artifact
 ARTIFACT_REPORT: Artifact
 ARTIFACT_INPUT: Artifact
 ARTIFACT_STATE: Artifact
+ARTIFACT_INPUT_PNG: Artifact
+ARTIFACT_DOMAIN_PNG: Artifact
+ARTIFACT_HEX_PNG: Artifact
+ARTIFACT_REPORT_HTML: Artifact
 
 class UploadHeader(_message.Message):
     __slots__ = ("name", "format", "total_bytes")
