@@ -21,12 +21,13 @@ use tonic::transport::Channel;
 use tonic::{Request, Status};
 
 /// The packages the tests run, built by [`binaries`].
-const PACKAGES: [&str; 5] = [
+const PACKAGES: [&str; 6] = [
     "polycube-server",
     "polycube-client",
     "polycube-plugin-panicking-test",
     "polycube-plugin-extrinsic",
     "polycube-plugin-plain-rounding",
+    "polycube-plugin-tetgen",
 ];
 
 /// Where the built programs are.
