@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use anyhow::Context;
 use polycube_cut::{compute_cut, cut_report};
-use polycube_mesh::{PreparedMesh, io::read_path};
-use polycube_pipeline::model_report;
+use polycube_mesh::{PreparedMesh, SurfaceMesh, io::read_path};
+use polycube_pipeline::{model_report, surface_report};
 use serde_json::{Value, json};
 
 /// The `info` report of the mesh file at `path`: the `model` section, the
@@ -17,6 +17,11 @@ pub fn info(path: &Path) -> anyhow::Result<Value> {
     let start = Instant::now();
     let raw = read_path(path)?;
     let read_s = start.elapsed().as_secs_f64();
+    if raw.is_surface() {
+        // A surface: what validation finds; tets come from tetrahedralize.
+        let surface = SurfaceMesh::from_raw(&raw)?;
+        return Ok(json!({ "model": surface_report(&surface), "read_s": read_s }));
+    }
     let prepared = PreparedMesh::prepare(&raw)?;
     let mesh = prepared.mesh();
     let mut report = json!({
@@ -43,6 +48,19 @@ pub fn run(path: &Path, as_json: bool) -> anyhow::Result<()> {
     }
     let m = &report["model"];
     println!("model                {}", m["name"].as_str().unwrap_or(""));
+    if m["input"] == "surface" {
+        println!(
+            "surface              {} points, {} triangles, {} closed shells",
+            m["surface_vertices"], m["surface_triangles"], m["surface_shells"]
+        );
+        println!("volume               {}", m["volume"]);
+        println!("area                 {}", m["area"]);
+        println!("tets                 none yet: `run` tetrahedralizes it (a plugin, e.g. tetgen)");
+        for w in m["warnings"].as_array().into_iter().flatten() {
+            eprintln!("warning: {}", w.as_str().unwrap_or(""));
+        }
+        return Ok(());
+    }
     println!("vertices             {}", m["vertices"]);
     println!(
         "tets                 {} ({} after splitting {} tets)",

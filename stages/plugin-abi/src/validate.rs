@@ -137,6 +137,39 @@ mod tests {
     }
 
     #[test]
+    fn only_tetrahedralize_replaces_the_mesh_of_a_surface_and_the_host_rebuilds_the_model() {
+        let tets = cube_state();
+        let m = tets.mesh.mesh();
+        let raw = polycube_mesh::RawMesh {
+            source: "cube.stl".into(),
+            positions: m.position_arrays(),
+            triangles: m.boundary_triangles(),
+            ..Default::default()
+        };
+        let surface = Arc::new(polycube_mesh::SurfaceMesh::from_raw(&raw).unwrap());
+        let input = PipelineState::new_surface(surface);
+        let mut next = input.clone();
+        next.mesh = tets.mesh.clone();
+        next.report
+            .insert("model".into(), serde_json::json!({"forged": true}));
+        let checked = check_answer(StageKind::Tetrahedralize, &input, next.clone()).unwrap();
+        assert!(Arc::ptr_eq(&checked.mesh, &tets.mesh));
+        assert_eq!(
+            checked.report["model"]["tets"],
+            tets.report["model"]["tets"]
+        );
+        assert_eq!(checked.report["model"]["surface"]["surface_triangles"], 12);
+        let e = check_answer(StageKind::Cut, &input, next.clone()).unwrap_err();
+        assert!(e.contains("not on the mesh"), "{e}");
+        let e = check_answer(StageKind::Tetrahedralize, &input, input.clone()).unwrap_err();
+        assert!(e.contains("must return a tet mesh"), "{e}");
+        let mut changed = next;
+        changed.surface = None;
+        let e = check_answer(StageKind::Tetrahedralize, &input, changed).unwrap_err();
+        assert!(e.contains("input surface"), "{e}");
+    }
+
+    #[test]
     fn a_later_map_stage_is_refused() {
         let input = cube_state();
         let mut next = input.clone();
