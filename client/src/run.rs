@@ -220,10 +220,17 @@ pub async fn run(target: Option<Target>, args: RunArgs) -> anyhow::Result<()> {
             info.tets
         );
     }
+    // A surface starts at tetrahedralize (the daemon does so too), which
+    // the progress bars count.
+    let first = if info.surface_triangles > 0 {
+        pb::Stage::Tetrahedralize as i32
+    } else {
+        0
+    };
     let req = pb::RunPipelineRequest {
         mesh_id: info.mesh_id.clone(),
         choices,
-        first: 0,
+        first,
         last: 0,
         stop_at_unimplemented: true,
     };

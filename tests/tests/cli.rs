@@ -154,7 +154,11 @@ fn info_on_a_file_runs_locally_and_on_an_id_asks_the_daemon() {
     let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
     assert_eq!(info["genus"], 1);
     assert_eq!(info["tets"], local["model"]["tets_after_split"]);
-    assert_eq!(info["runnable"], serde_json::json!(["cut"]));
+    // A tet input may run its no-op tetrahedralize, or the cut.
+    assert_eq!(
+        info["runnable"],
+        serde_json::json!(["tetrahedralize", "cut"])
+    );
 
     // Step-wise: cut, export, list, delete.
     let cut = cli(&[&server[..], &["cut", &id]].concat(), &[]);

@@ -67,7 +67,7 @@ mod tests {
                 (StageKind::ImproveHex, "pad-and-smooth"),
             ]
         );
-        assert_eq!(r.list().len(), 8, "no built-in was refused as a duplicate");
+        assert_eq!(r.list().len(), 9, "no built-in was refused as a duplicate");
         assert!(r.list().iter().all(|i| i.origin == Origin::Builtin));
         assert!(matches!(
             Registry::new().get(StageKind::Cut, ""),
