@@ -28,6 +28,7 @@ pub fn label_colour(label: Option<Axis>) -> [u8; 3] {
 /// Scaled Jacobian colours: red at 0, yellow at 0.5, green at 1; magenta
 /// for a non-positive hex, so a bad one cannot be missed.
 pub fn jacobian_colour(j: f64) -> [u8; 3] {
+    // Written so a NaN (a hex too broken to measure) is bad too.
     if !(j > 0.0) {
         return [220, 0, 220];
     }

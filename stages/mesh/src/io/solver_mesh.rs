@@ -121,7 +121,7 @@ pub fn face_sets(boundary: &[BoundaryFace]) -> Vec<FaceSet> {
         })
         .collect();
     // Untagged faces of several labels would repeat the name: merge them.
-    sets.sort_by(|a, b| (a.name == "untagged").cmp(&(b.name == "untagged")));
+    sets.sort_by_key(|s| s.name == "untagged");
     if let Some(first) = sets.iter().position(|s| s.name == "untagged") {
         let mut merged: Vec<usize> = sets[first..].iter().flat_map(|s| s.faces.clone()).collect();
         merged.sort_unstable();
