@@ -5,8 +5,10 @@
 
 mod connect;
 mod exit;
+mod file_name;
 mod local_info;
 mod meshes;
+mod private_daemon;
 mod progress;
 mod run;
 mod stages;
@@ -26,7 +28,7 @@ use crate::exit::{Failure, USAGE};
 #[command(
     name = "polycube",
     version,
-    after_help = "Exit codes: 0 success, 2 usage, 3 connection, 4 invalid input, 5 internal."
+    after_help = "Exit codes: 0 success, 2 usage, 3 connection, 4 invalid input, 5 internal, 6 invalid result (the verdict says why)."
 )]
 struct Cli {
     #[command(flatten)]
@@ -38,7 +40,7 @@ struct Cli {
 /// How to reach the daemon.
 #[derive(Args, Clone)]
 struct ConnArgs {
-    /// The daemon, e.g. http://127.0.0.1:50051.
+    /// The daemon, e.g. http://127.0.0.1:50051, https://host:50051 or unix:/path/to/socket.
     #[arg(long, env = "POLYCUBE_SERVER", global = true)]
     server: Option<String>,
     /// File holding the bearer token (else the token itself from POLYCUBE_TOKEN).
@@ -47,6 +49,9 @@ struct ConnArgs {
     /// PEM CA certificate to trust for an https:// server.
     #[arg(long, global = true)]
     tls_ca: Option<PathBuf>,
+    /// Send the token over plain http:// to a host beyond loopback (a private network only).
+    #[arg(long, global = true)]
+    insecure_token: bool,
 }
 
 /// Which implementation and parameters a stage command uses.
@@ -162,7 +167,8 @@ enum Command {
         /// STAGE.KEY=VALUE (repeatable).
         #[arg(long = "param")]
         params: Vec<String>,
-        /// A plugin to load first (repeatable; a path on the daemon's machine).
+        /// A plugin to load first (repeatable): a library path for the private
+        /// daemon; with --server, a file name in that daemon's --plugin-dir.
         #[arg(long = "plugin")]
         plugins: Vec<PathBuf>,
         /// With --server: keep the mesh resident afterwards.
@@ -182,15 +188,15 @@ enum PluginCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Load a plugin (a path on the daemon's machine).
+    /// Load a plugin from the daemon's --plugin-dir (needs a daemon started with --allow-plugin-rpc).
     Load {
-        /// The shared library.
-        path: PathBuf,
+        /// The library's file name in that directory, e.g. libpolycube_plugin_extrinsic.so.
+        file_name: String,
     },
-    /// Unload a plugin.
+    /// Unload a plugin loaded from the daemon's --plugin-dir.
     Unload {
-        /// The path it was loaded from.
-        path: PathBuf,
+        /// The file name it was loaded under.
+        file_name: String,
     },
 }
 
@@ -235,6 +241,7 @@ impl ConnArgs {
             url,
             token: connect::token(self.token_file.as_deref())?,
             tls_ca: self.tls_ca.clone(),
+            insecure_token: self.insecure_token,
         }))
     }
 
@@ -395,6 +402,7 @@ async fn mesh_command(conn: &ConnArgs, command: Command) -> anyhow::Result<()> {
             let report: serde_json::Value =
                 serde_json::from_str(&outcome.done.report_json).unwrap_or_default();
             println!("{report:#}");
+            stages::print_verdict(&outcome.done)?;
         }
         Command::Plugins { command } => plugins(&mut c, command).await?,
         _ => unreachable!("handled in dispatch"),
@@ -457,24 +465,18 @@ async fn plugins(c: &mut connect::Client, command: PluginCommand) -> anyhow::Res
                 }
             }
         }
-        PluginCommand::Load { path } => {
-            let path = std::fs::canonicalize(&path).unwrap_or(path);
+        PluginCommand::Load { file_name } => {
             let r = c
-                .load_plugin(pb::LoadPluginRequest {
-                    path: path.display().to_string(),
-                })
+                .load_plugin(pb::LoadPluginRequest { file_name })
                 .await?
                 .into_inner();
             for i in &r.implementations {
                 println!("{}", row(i));
             }
         }
-        PluginCommand::Unload { path } => {
-            let path = std::fs::canonicalize(&path).unwrap_or(path);
+        PluginCommand::Unload { file_name } => {
             let r = c
-                .unload_plugin(pb::UnloadPluginRequest {
-                    path: path.display().to_string(),
-                })
+                .unload_plugin(pb::UnloadPluginRequest { file_name })
                 .await?
                 .into_inner();
             for i in &r.removed {

@@ -1,6 +1,7 @@
 //! `polycube run MODEL --out DIR`: the whole pipeline in one command. Without
-//! `--server` it starts a private daemon on a loopback port and stops it
-//! afterwards. It uploads the model, loads the plugins, runs every stage that
+//! `--server` it starts a private daemon (with the plugins loaded) that only
+//! this user can reach, and stops it afterwards; with `--server` it loads
+//! the plugins by LoadPlugin. It uploads the model, runs every stage that
 //! has an implementation, and writes to DIR `labels`, `domain` and `hex` in
 //! Medit (`.mesh`) and VTK (`.vtk`) as far as their stages ran,
 //! `report.json`, and `quality.svg`, the histograms of scaled Jacobian, shape
@@ -11,12 +12,14 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use polycube_mesh::io::Format;
 use polycube_proto::pb::{self, Artifact, MeshFormat};
 use tonic::Code;
 
-use crate::connect::{self, PrivateDaemon, Target};
+use crate::connect::{self, Target};
 use crate::exit::{Failure, USAGE};
 use crate::meshes;
+use crate::private_daemon::PrivateDaemon;
 use crate::stages;
 
 /// Arguments of `run`.
@@ -52,13 +55,49 @@ fn plugin_next_to_binaries() -> Option<PathBuf> {
     path.is_file().then_some(path)
 }
 
+/// Whether `model` holds a surface to tetrahedralize (STL, OBJ, PLY, OFF,
+/// by its content or else its name), decided before any daemon starts so a
+/// private daemon can be given the tetrahedralize plugin at start.
+fn looks_like_surface(model: &Path) -> bool {
+    let Ok(bytes) = std::fs::read(model) else {
+        return false;
+    };
+    let name = model.to_string_lossy();
+    Format::sniff(&bytes)
+        .or_else(|| Format::from_name(&name))
+        .is_some_and(Format::is_surface)
+}
+
+/// The plugins a private daemon is started with: the user's, and for a
+/// surface the tetrahedralize plugin next to the binaries unless the user
+/// gave a library of that name (which may be another build of it).
+fn private_plugins(args: &RunArgs) -> Result<Vec<PathBuf>, Failure> {
+    let mut plugins = args
+        .plugins
+        .iter()
+        .map(|p| {
+            std::fs::canonicalize(p)
+                .map_err(|e| Failure::new(USAGE, format!("--plugin {}: {e}", p.display())))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    if let Some(tetgen) = plugin_next_to_binaries()
+        && !plugins.iter().any(|p| p.file_name() == tetgen.file_name())
+        && looks_like_surface(&args.model)
+    {
+        eprintln!("loading the tetrahedralize plugin {}", tetgen.display());
+        plugins.push(tetgen);
+    }
+    Ok(plugins)
+}
+
 /// For a surface: makes sure a tetrahedralize implementation is chosen
-/// (the one the user named, else the first plugin one, loading the plugin
-/// next to the binaries if none is loaded) and that it is told the hex size
-/// asked of quantize, so the tets fit the hexes.
+/// (the one the user named, else the first plugin one the daemon has) and
+/// that it is told the hex size asked of quantize, so the tets fit the
+/// hexes. `private`: the daemon is this command's own.
 async fn choose_tetrahedralizer(
     client: &mut connect::Client,
     choices: &mut Vec<pb::StageChoice>,
+    private: bool,
 ) -> anyhow::Result<()> {
     let stage = pb::Stage::Tetrahedralize as i32;
     let quantize = choices
@@ -91,45 +130,35 @@ async fn choose_tetrahedralizer(
     if !choice.implementation.is_empty() {
         return Ok(());
     }
-    let list = |c: &mut connect::Client| {
-        let mut c = c.clone();
-        async move {
-            c.list_implementations(pb::ListImplementationsRequest { stage })
-                .await
-                .map(|r| r.into_inner().implementations)
-        }
-    };
     // The built-in one only passes tet meshes through.
-    let plugins_only = |all: Vec<pb::Implementation>| -> Vec<pb::Implementation> {
-        all.into_iter().filter(|i| !i.builtin).collect()
-    };
-    let mut found = plugins_only(list(client).await?);
-    if found.is_empty()
-        && let Some(path) = plugin_next_to_binaries()
-    {
-        eprintln!("loading the tetrahedralize plugin {}", path.display());
-        match client
-            .load_plugin(pb::LoadPluginRequest {
-                path: path.display().to_string(),
-            })
-            .await
-        {
-            Ok(_) => {}
-            Err(s) if s.code() == Code::AlreadyExists => {}
-            Err(s) => return Err(s.into()),
-        }
-        found = plugins_only(list(client).await?);
-    }
+    let found: Vec<pb::Implementation> = client
+        .list_implementations(pb::ListImplementationsRequest { stage })
+        .await?
+        .into_inner()
+        .implementations
+        .into_iter()
+        .filter(|i| !i.builtin)
+        .collect();
     let Some(first) = found.into_iter().next() else {
+        let library = format!(
+            "{}{TETGEN_PLUGIN}{}",
+            std::env::consts::DLL_PREFIX,
+            std::env::consts::DLL_SUFFIX
+        );
+        let how = if private {
+            format!(
+                "build one with `cargo build --release -p polycube-plugin-tetgen` and give \
+                 --plugin target/release/{library} (or keep it next to polycube)"
+            )
+        } else {
+            format!(
+                "start that daemon with --plugin PATH (e.g. {library}), or give --plugin \
+                 {library} to load it from its --plugin-dir"
+            )
+        };
         return Err(Failure::new(
             crate::exit::INVALID_INPUT,
-            format!(
-                "the model is a surface, and no tetrahedralize plugin is loaded: build one with \
-                 `cargo build --release -p polycube-plugin-tetgen` and give --plugin \
-                 target/release/{}{TETGEN_PLUGIN}{} (or keep it next to polycube)",
-                std::env::consts::DLL_PREFIX,
-                std::env::consts::DLL_SUFFIX
-            ),
+            format!("the model is a surface, and no tetrahedralize plugin is loaded: {how}"),
         )
         .into());
     };
@@ -160,39 +189,17 @@ pub async fn run(target: Option<Target>, args: RunArgs) -> anyhow::Result<()> {
     let (private, target) = match target {
         Some(t) => (None, t),
         None => {
-            let d = PrivateDaemon::start()?;
-            let t = Target {
-                url: d.url.clone(),
-                token: None,
-                tls_ca: None,
-            };
-            (Some(d), t)
+            let plugins = private_plugins(&args)?;
+            let d = PrivateDaemon::start(&plugins)?;
+            let t = d.target.clone();
+            (Some((d, plugins)), t)
         }
     };
     let mut client = connect::connect(&target).await?;
-    for p in &args.plugins {
-        let path = std::fs::canonicalize(p)
-            .map_err(|e| Failure::new(USAGE, format!("--plugin {}: {e}", p.display())))?;
-        let loaded = match client
-            .load_plugin(pb::LoadPluginRequest {
-                path: path.display().to_string(),
-            })
-            .await
-        {
-            Ok(r) => r.into_inner().implementations,
-            // A shared daemon may have it already; that is what the user wants.
-            Err(s) if s.code() == Code::AlreadyExists => Vec::new(),
-            Err(s) => return Err(s.into()),
-        };
-        for i in loaded {
-            eprintln!(
-                "plugin {}: {} {} {}",
-                path.display(),
-                polycube_proto::kind_from_proto(i.stage).map_or("?", |k| k.name()),
-                i.name,
-                i.version
-            );
-        }
+    if let Some((_, plugins)) = &private {
+        report_plugins(&mut client, plugins).await?;
+    } else {
+        load_plugins(&mut client, &args.plugins).await?;
     }
     let info = meshes::upload(&mut client, &args.model).await?;
     if info.surface_triangles > 0 {
@@ -202,7 +209,7 @@ pub async fn run(target: Option<Target>, args: RunArgs) -> anyhow::Result<()> {
             info.mesh_id,
             info.surface_triangles
         );
-        if let Err(e) = choose_tetrahedralizer(&mut client, &mut choices).await {
+        if let Err(e) = choose_tetrahedralizer(&mut client, &mut choices, private.is_some()).await {
             if private.is_none() && !args.keep {
                 let _ = client
                     .delete_mesh(pb::DeleteMeshRequest {
@@ -259,7 +266,66 @@ pub async fn run(target: Option<Target>, args: RunArgs) -> anyhow::Result<()> {
             .collect();
         eprintln!("not run (no implementation yet): {}", names.join(", "));
     }
+    stages::print_verdict(&outcome.done)
+}
+
+/// Names the implementations the private daemon loaded from `plugins`.
+async fn report_plugins(client: &mut connect::Client, plugins: &[PathBuf]) -> anyhow::Result<()> {
+    if plugins.is_empty() {
+        return Ok(());
+    }
+    let all = client
+        .list_implementations(pb::ListImplementationsRequest { stage: 0 })
+        .await?
+        .into_inner()
+        .implementations;
+    for i in all.iter().filter(|i| !i.builtin) {
+        print_plugin(Path::new(&i.path), i);
+    }
     Ok(())
+}
+
+/// Loads each plugin on a shared daemon by LoadPlugin, which takes the file
+/// name of a library in that daemon's --plugin-dir.
+async fn load_plugins(client: &mut connect::Client, plugins: &[PathBuf]) -> anyhow::Result<()> {
+    for p in plugins {
+        let name = p.to_string_lossy().into_owned();
+        if p.components().count() != 1 {
+            return Err(Failure::new(
+                USAGE,
+                format!(
+                    "--plugin {name}: with --server, name a library in the daemon's --plugin-dir \
+                     by its file name (the daemon loads no paths from clients)"
+                ),
+            )
+            .into());
+        }
+        let loaded = match client
+            .load_plugin(pb::LoadPluginRequest {
+                file_name: name.clone(),
+            })
+            .await
+        {
+            Ok(r) => r.into_inner().implementations,
+            // A shared daemon may have it already; that is what the user wants.
+            Err(s) if s.code() == Code::AlreadyExists => Vec::new(),
+            Err(s) => return Err(s.into()),
+        };
+        for i in loaded {
+            print_plugin(p, &i);
+        }
+    }
+    Ok(())
+}
+
+fn print_plugin(path: &Path, i: &pb::Implementation) {
+    eprintln!(
+        "plugin {}: {} {} {}",
+        path.display(),
+        polycube_proto::kind_from_proto(i.stage).map_or("?", |k| k.name()),
+        i.name,
+        i.version
+    );
 }
 
 /// The quality histograms of a hex mesh in Medit form, measured here from

@@ -84,6 +84,8 @@ class Mesh:
         self.info = info
         self.id: str = info.mesh_id
         self.report: Dict[str, object] = {}
+        # RunPipeline's judgement of the hex mesh: {"valid", "reasons", "labels"}.
+        self.verdict: Optional[Dict[str, object]] = None
 
     @property
     def is_surface(self) -> bool:
@@ -97,7 +99,8 @@ class Mesh:
     ) -> "Mesh":
         """Runs every stage (RunPipeline): `use` maps stage to implementation,
         `params` stage to parameters, e.g. {"quantize": {"hexes": "500"}}.
-        Keeps the final report in `self.report`; returns self."""
+        Keeps the final report in `self.report` and the verdict (whether the
+        hex mesh is valid, and why not) in `self.verdict`; returns self."""
         use = dict(use or {})
         params = {k: dict(v) for k, v in (params or {}).items()}
         if self.is_surface and "tetrahedralize" not in use:
@@ -128,6 +131,9 @@ class Mesh:
         if done is None:
             raise PolycubeError("UNKNOWN", "the pipeline stream ended without its final event")
         self.report = json.loads(done.report_json or "{}")
+        if done.HasField("verdict"):
+            v = done.verdict
+            self.verdict = {"valid": v.valid, "reasons": list(v.reasons), "labels": v.labels}
         self.info = self._client._call("GetMeshInfo", pb.GetMeshInfoRequest(mesh_id=self.id))
         return self
 
@@ -195,9 +201,11 @@ class Client:
             raise _error(e) from None
         return Mesh(self, info)
 
-    def load_plugin(self, path: Union[str, pathlib.Path]) -> List[str]:
-        """Loads a plugin on the daemon's machine; returns "stage/name" of what it adds."""
-        r = self._call("LoadPlugin", pb.LoadPluginRequest(path=str(pathlib.Path(path).resolve())))
+    def load_plugin(self, file_name: str) -> List[str]:
+        """Loads the plugin library `file_name` from the daemon's --plugin-dir
+        (the daemon must run with --allow-plugin-rpc; it loads no paths from
+        clients); returns "stage/name" of what it adds."""
+        r = self._call("LoadPlugin", pb.LoadPluginRequest(file_name=file_name))
         return [f"{state_pb.Stage.Name(i.stage)}/{i.name}" for i in r.implementations]
 
     def implementations(self, stage: Optional[str] = None) -> List["pb.Implementation"]:
@@ -213,5 +221,6 @@ class Client:
         raise PolycubeError(
             "FAILED_PRECONDITION",
             "no tetrahedralize plugin is loaded: build it (cargo build --release -p polycube-plugin-tetgen) "
-            "and load it with Client.load_plugin(path)",
+            "and start the daemon with --plugin PATH, or put it in the daemon's --plugin-dir and "
+            "load it with Client.load_plugin(file_name)",
         )

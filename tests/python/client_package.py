@@ -33,6 +33,7 @@ def main():
             "surface": mesh.is_surface,
             "tetrahedralize": mesh.report["tetrahedralize"],
             "hexes": mesh.report["improve_hex"]["final"]["hexes"],
+            "verdict": mesh.verdict,
             "written": written,
             "inp_upload": refused,
         }

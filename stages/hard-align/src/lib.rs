@@ -14,7 +14,10 @@ pub mod domain;
 pub mod elimination;
 pub mod field_resolve;
 pub mod hard_alignment;
+pub mod label_repair;
+pub mod label_validity;
 pub mod patches;
+pub mod realizability;
 pub mod seams;
 pub mod sparse_solve;
 pub mod stage;
@@ -34,3 +37,6 @@ mod tests;
 
 #[cfg(test)]
 mod stage1_tests;
+
+#[cfg(test)]
+mod robustness_tests;

@@ -10,6 +10,7 @@ pub mod runner;
 pub mod stage;
 pub mod state;
 pub mod tetrahedralize;
+pub mod verdict;
 
 pub use axis::Axis;
 pub use cube_rotation::CubeRotation;
@@ -22,3 +23,4 @@ pub use stage::{
 pub use state::{
     Chart, Cut, PipelineState, RoundingProgress, Transition, model_report, surface_report,
 };
+pub use verdict::{Verdict, verdict};
