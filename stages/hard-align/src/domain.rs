@@ -2,11 +2,17 @@
 //! boundary facets, ready for the `polycube_mesh::io` writers.
 
 use polycube_mesh::io::{Cells, DataArray, Facets, MeshOutput};
-use polycube_pipeline::{PipelineState, StageError};
+use polycube_pipeline::{Axis, PipelineState, StageError};
 
 /// Facet label of a cut facet's side in [`DomainMesh::facet_labels`]; boundary
 /// facets carry their axis index 0..6 (+x, -x, +y, -y, +z, -z).
 pub const CUT_SIDE_LABEL: i64 = 6;
+
+/// The integer code of a boundary facet's label in written meshes: its axis
+/// index 0..6 (+x, -x, +y, -y, +z, -z), -1 when unset.
+pub fn label_code(label: Option<Axis>) -> i64 {
+    label.map_or(-1, |a| a.index() as i64)
+}
 
 /// The cut-open mesh under the map, chart vertices as vertices.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,7 +70,7 @@ pub fn domain_mesh(state: &PipelineState) -> Result<DomainMesh, StageError> {
             .labels
             .as_ref()
             .and_then(|l| l.get(b).copied().flatten());
-        facet_labels.push(label.map_or(-1, |a| a.index() as i64));
+        facet_labels.push(label_code(label));
     }
     for &f in &cut.cut_facets {
         for t in conn.facet_tets[f] {

@@ -5,6 +5,7 @@
 pub mod axis;
 pub mod cube_rotation;
 pub mod labeling;
+mod memory;
 pub mod registry;
 pub mod runner;
 pub mod stage;

@@ -65,6 +65,18 @@ impl StageKind {
         StageKind::ALL.into_iter().find(|k| k.name() == name)
     }
 
+    /// The stages from `first` to `last` in pipeline order, as RunPipeline
+    /// runs them: `None` means cut for `first` (tetrahedralize runs only
+    /// when asked for, or for a surface) and improve_hex for `last`.
+    pub fn range(first: Option<StageKind>, last: Option<StageKind>) -> Vec<StageKind> {
+        let first = first.unwrap_or(StageKind::Cut);
+        let last = last.unwrap_or(StageKind::ImproveHex);
+        StageKind::ALL
+            .into_iter()
+            .filter(|k| *k >= first && *k <= last)
+            .collect()
+    }
+
     /// The report sections this stage and the later ones write.
     pub fn report_sections_from(self) -> &'static [&'static str] {
         const SECTIONS: [&str; 9] = [
