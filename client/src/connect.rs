@@ -8,8 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context;
-use hyper_util::rt::TokioIo;
-use polycube_proto::pb::polycube_service_client::PolycubeServiceClient;
+use polycube_api::pb::polycube_service_client::PolycubeServiceClient;
 use tonic::codegen::http::Uri;
 use tonic::metadata::MetadataValue;
 use tonic::service::interceptor::InterceptedService;
@@ -120,29 +119,14 @@ async fn connect_tcp(target: &Target) -> anyhow::Result<Channel> {
 
 #[cfg(unix)]
 async fn connect_unix(path: &Path) -> anyhow::Result<Channel> {
-    let socket = path.to_path_buf();
-    // The URI is a placeholder the connector ignores: the socket is the address.
-    let endpoint =
-        Endpoint::from_static("http://localhost").connect_timeout(Duration::from_secs(10));
-    let connector = tower::service_fn(move |_: Uri| {
-        let socket = socket.clone();
-        async move {
-            let stream = tokio::net::UnixStream::connect(socket).await?;
-            Ok::<_, std::io::Error>(TokioIo::new(stream))
-        }
-    });
-    endpoint
-        .connect_with_connector(connector)
-        .await
-        .map_err(|e| {
-            let why =
-                std::error::Error::source(&e).map_or_else(|| e.to_string(), |s| s.to_string());
-            Failure::new(
-                CONNECTION,
-                format!("cannot connect to unix:{}: {why}", path.display()),
-            )
-            .into()
-        })
+    let url = format!("unix:{}", path.display());
+    let endpoint = Endpoint::from_shared(url.clone())
+        .map_err(|e| Failure::new(USAGE, format!("--server {url:?}: {e}")))?
+        .connect_timeout(Duration::from_secs(10));
+    endpoint.connect().await.map_err(|e| {
+        let why = std::error::Error::source(&e).map_or_else(|| e.to_string(), |s| s.to_string());
+        Failure::new(CONNECTION, format!("cannot connect to {url}: {why}")).into()
+    })
 }
 
 #[cfg(not(unix))]

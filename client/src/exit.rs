@@ -78,9 +78,6 @@ pub fn code_of(e: &anyhow::Error) -> u8 {
         if cause.downcast_ref::<tonic::transport::Error>().is_some() {
             return CONNECTION;
         }
-        if cause.downcast_ref::<polycube_mesh::MeshError>().is_some() {
-            return INVALID_INPUT;
-        }
     }
     INTERNAL
 }

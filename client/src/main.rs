@@ -1,12 +1,12 @@
 //! polycube: the command-line client. A thin layer over the daemon's RPCs
-//! (`proto/polycube/v1/polycube.proto`), plus `info FILE`, which runs locally,
-//! and `run`, which starts a private daemon when no `--server` is given.
+//! (`proto/polycube/v1/polycube.proto`, through `polycube-api`); `run` and
+//! `info FILE` start a private daemon when no `--server` is given.
 //! Results go to stdout; progress and logs to stderr; exit codes in [`exit`].
 
 mod connect;
 mod exit;
 mod file_name;
-mod local_info;
+mod inspect;
 mod meshes;
 mod private_daemon;
 mod progress;
@@ -17,8 +17,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
-use polycube_pipeline::StageKind;
-use polycube_proto::pb;
+use polycube_api::pb::{self, Stage};
 
 use crate::connect::Target;
 use crate::exit::{Failure, USAGE};
@@ -86,7 +85,7 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Counts, topology and stages of a mesh: a FILE is analysed locally without a daemon; otherwise MODEL is a mesh id on --server.
+    /// Counts, topology and stages of a mesh: a FILE is inspected by a daemon (--server, else a private one) without keeping it; otherwise MODEL is a mesh id on --server.
     Info {
         /// A mesh file, or a resident mesh id.
         model: String,
@@ -94,11 +93,11 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Export an artifact (labels, domain, hex, report, input, state; input-png, domain-png, hex-png, report-html) of a mesh. Prints the path written.
+    /// Export an artifact (labels, domain, hex, report, input, state; input-png, domain-png, hex-png, report-html, quality-svg, quality-raw-svg) of a mesh. Prints the path written.
     Export {
         /// The resident mesh.
         mesh_id: String,
-        /// labels, domain, hex, report, input, state, input-png, domain-png, hex-png or report-html.
+        /// labels, domain, hex, report, input, state, input-png, domain-png, hex-png, report-html, quality-svg or quality-raw-svg.
         artifact: String,
         /// medit, vtk or vtu; for hex also msh (Gmsh 4.1), msh-binary or inp (Abaqus).
         #[arg(long, default_value = "medit")]
@@ -266,10 +265,10 @@ fn stage_request(a: StageArgs) -> anyhow::Result<pb::StageRequest> {
 }
 
 async fn dispatch(cli: Cli) -> anyhow::Result<()> {
-    let stage = |kind: StageKind, step: bool, a: StageArgs| (kind, step, a);
+    let stage = |kind: Stage, step: bool, a: StageArgs| (kind, step, a);
     let (kind, step, args) = match cli.command {
         Command::Info { ref model, json } if Path::new(model).is_file() => {
-            return local_info::run(Path::new(model), json);
+            return inspect::run(cli.conn.target()?, Path::new(model), json).await;
         }
         Command::Run {
             ref model,
@@ -291,16 +290,16 @@ async fn dispatch(cli: Cli) -> anyhow::Result<()> {
             };
             return run::run(cli.conn.target()?, args).await;
         }
-        Command::Tetrahedralize(a) => stage(StageKind::Tetrahedralize, false, a),
-        Command::Cut(a) => stage(StageKind::Cut, false, a),
-        Command::QuaternionField(a) => stage(StageKind::QuaternionField, false, a),
-        Command::RoundingStep(a) => stage(StageKind::Rounding, true, a),
-        Command::Rounding(a) => stage(StageKind::Rounding, false, a),
-        Command::HardAlign(a) => stage(StageKind::HardAlign, false, a),
-        Command::Quantize(a) => stage(StageKind::Quantize, false, a),
-        Command::Repair(a) => stage(StageKind::Repair, false, a),
-        Command::ExtractHex(a) => stage(StageKind::ExtractHex, false, a),
-        Command::ImproveHex(a) => stage(StageKind::ImproveHex, false, a),
+        Command::Tetrahedralize(a) => stage(Stage::Tetrahedralize, false, a),
+        Command::Cut(a) => stage(Stage::Cut, false, a),
+        Command::QuaternionField(a) => stage(Stage::QuaternionField, false, a),
+        Command::RoundingStep(a) => stage(Stage::Rounding, true, a),
+        Command::Rounding(a) => stage(Stage::Rounding, false, a),
+        Command::HardAlign(a) => stage(Stage::HardAlign, false, a),
+        Command::Quantize(a) => stage(Stage::Quantize, false, a),
+        Command::Repair(a) => stage(Stage::Repair, false, a),
+        Command::ExtractHex(a) => stage(Stage::ExtractHex, false, a),
+        Command::ImproveHex(a) => stage(Stage::ImproveHex, false, a),
         other => return mesh_command(&cli.conn, other).await,
     };
     let mut c = cli.conn.client().await?;
@@ -387,7 +386,7 @@ async fn mesh_command(conn: &ConnArgs, command: Command) -> anyhow::Result<()> {
             last,
         } => {
             let stage_value = |s: Option<String>| -> anyhow::Result<i32> {
-                s.map(|s| stages::stage(&s).map(|k| polycube_proto::kind_to_proto(k) as i32))
+                s.map(|s| stages::stage(&s).map(|k| k as i32))
                     .transpose()
                     .map(|v| v.unwrap_or(0))
             };
@@ -412,7 +411,7 @@ async fn mesh_command(conn: &ConnArgs, command: Command) -> anyhow::Result<()> {
 
 async fn plugins(c: &mut connect::Client, command: PluginCommand) -> anyhow::Result<()> {
     let row = |i: &pb::Implementation| {
-        let stage = polycube_proto::kind_from_proto(i.stage).map_or("?", |k| k.name());
+        let stage = Stage::name_of(i.stage);
         let origin = if i.builtin {
             "built-in".to_string()
         } else {
@@ -437,17 +436,13 @@ async fn plugins(c: &mut connect::Client, command: PluginCommand) -> anyhow::Res
                     .iter()
                     .map(|i| {
                         serde_json::json!({
-                            "stage": polycube_proto::kind_from_proto(i.stage).map_or("?", |k| k.name()),
+                            "stage": Stage::name_of(i.stage),
                             "name": i.name, "version": i.version, "builtin": i.builtin, "path": i.path, "default": i.is_default,
                         })
                     })
                     .collect();
-                let missing: Vec<&str> = r
-                    .unimplemented
-                    .iter()
-                    .filter_map(|s| polycube_proto::kind_from_proto(*s))
-                    .map(|k| k.name())
-                    .collect();
+                let missing: Vec<&str> =
+                    r.unimplemented.iter().map(|s| Stage::name_of(*s)).collect();
                 println!(
                     "{:#}",
                     serde_json::json!({ "implementations": items, "unimplemented": missing })
@@ -456,12 +451,8 @@ async fn plugins(c: &mut connect::Client, command: PluginCommand) -> anyhow::Res
                 for i in &r.implementations {
                     println!("{}", row(i));
                 }
-                for s in r
-                    .unimplemented
-                    .iter()
-                    .filter_map(|s| polycube_proto::kind_from_proto(*s))
-                {
-                    println!("{}\t(no implementation)", s.name());
+                for s in &r.unimplemented {
+                    println!("{}\t(no implementation)", Stage::name_of(*s));
                 }
             }
         }

@@ -1,11 +1,11 @@
-//! Mesh commands over the daemon: load (upload or server-side path), list,
-//! info, export, delete. Results go to stdout, one mesh or file per line (or
+//! Mesh commands over the daemon: load (upload or server-side path),
+//! inspect, list, info, export, delete. Results go to stdout, one mesh or file per line (or
 //! JSON with `--json`).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use polycube_proto::pb::{self, Artifact, MeshFormat};
+use polycube_api::pb::{self, Artifact, MeshFormat};
 use serde_json::{Value, json};
 
 use crate::connect::Client;
@@ -15,8 +15,9 @@ use crate::file_name::safe_file_name;
 /// Upload messages carry this much of the file each.
 const UPLOAD_CHUNK: usize = 1 << 20;
 
-/// Streams the file at `path` to the daemon.
-pub async fn upload(client: &mut Client, path: &Path) -> anyhow::Result<pb::MeshInfo> {
+/// The upload messages of the file at `path`: its header, then its bytes
+/// in chunks.
+fn upload_messages(path: &Path) -> anyhow::Result<Vec<pb::UploadMeshRequest>> {
     let bytes = std::fs::read(path).map_err(|e| {
         Failure::new(
             INVALID_INPUT,
@@ -38,10 +39,27 @@ pub async fn upload(client: &mut Client, path: &Path) -> anyhow::Result<pb::Mesh
     messages.extend(bytes.chunks(UPLOAD_CHUNK).map(|c| pb::UploadMeshRequest {
         part: Some(pb::upload_mesh_request::Part::Chunk(c.to_vec())),
     }));
+    Ok(messages)
+}
+
+/// Streams the file at `path` to the daemon, which keeps it.
+pub async fn upload(client: &mut Client, path: &Path) -> anyhow::Result<pb::MeshInfo> {
+    let messages = upload_messages(path)?;
     Ok(client
-        .upload_mesh(tokio_stream::iter(messages))
+        .upload_mesh(tonic::codegen::tokio_stream::iter(messages))
         .await?
         .into_inner())
+}
+
+/// Streams the file at `path` to the daemon's Inspect, which reports on it
+/// without keeping it; returns the report.
+pub async fn inspect(client: &mut Client, path: &Path) -> anyhow::Result<Value> {
+    let messages = upload_messages(path)?;
+    let response = client
+        .inspect(tonic::codegen::tokio_stream::iter(messages))
+        .await?
+        .into_inner();
+    serde_json::from_str(&response.report_json).context("the daemon's report is not JSON")
 }
 
 /// Loads a file the daemon can read itself.
@@ -56,7 +74,7 @@ pub async fn load_server_path(client: &mut Client, path: &str) -> anyhow::Result
 
 /// A mesh's info as JSON (the report parsed, stage numbers as names).
 pub fn info_json(info: &pb::MeshInfo) -> Value {
-    let stage = |s: i32| polycube_proto::kind_from_proto(s).map_or("?", |k| k.name());
+    let stage = pb::Stage::name_of;
     let topology = info.topology.unwrap_or_default();
     json!({
         "mesh_id": info.mesh_id,
@@ -144,11 +162,13 @@ pub fn artifact(name: &str) -> anyhow::Result<Artifact> {
         "domain-png" => Artifact::DomainPng,
         "hex-png" => Artifact::HexPng,
         "report-html" => Artifact::ReportHtml,
+        "quality-svg" => Artifact::QualitySvg,
+        "quality-raw-svg" => Artifact::QualityRawSvg,
         _ => {
             return Err(Failure::new(
                 crate::exit::USAGE,
                 format!(
-                    "unknown artifact {name:?}: use labels, domain, hex, report, input, state, input-png, domain-png, hex-png or report-html"
+                    "unknown artifact {name:?}: use labels, domain, hex, report, input, state, input-png, domain-png, hex-png, report-html, quality-svg or quality-raw-svg"
                 ),
             )
             .into());

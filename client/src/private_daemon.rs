@@ -137,10 +137,14 @@ fn write_private(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     options.open(path)?.write_all(bytes)
 }
 
-/// 32 random bytes from the system, in hex.
+/// 32 random bytes from the system (`/dev/urandom`: the private daemon
+/// listens on a Unix socket, so this is a Unix system), in hex.
 fn random_token() -> anyhow::Result<String> {
+    use std::io::Read;
     let mut bytes = [0u8; 32];
-    getrandom::getrandom(&mut bytes).map_err(|e| anyhow::anyhow!("no system randomness: {e}"))?;
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut bytes))
+        .map_err(|e| anyhow::anyhow!("no system randomness (/dev/urandom): {e}"))?;
     Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
 }
 

@@ -4,7 +4,7 @@
 //! line instead, so logs stay readable.
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-use polycube_proto::pb;
+use polycube_api::pb;
 
 /// The bars of one command.
 pub struct Bars {
@@ -14,7 +14,7 @@ pub struct Bars {
 }
 
 fn stage_name(stage: i32) -> &'static str {
-    polycube_proto::kind_from_proto(stage).map_or("?", |k| k.name())
+    pb::Stage::name_of(stage)
 }
 
 impl Bars {

@@ -4,16 +4,16 @@
 //! the plugins by LoadPlugin. It uploads the model, runs every stage that
 //! has an implementation, and writes to DIR `labels`, `domain` and `hex` in
 //! Medit (`.mesh`) and VTK (`.vtk`) as far as their stages ran,
-//! `report.json`, and `quality.svg`, the histograms of scaled Jacobian, shape
-//! and stretch of the final hex mesh (the paper's Fig. 13), with
-//! `quality_raw.svg` for the mesh as extracted. Paths written go to stdout;
-//! progress to stderr.
+//! `report.json`, the daemon's pictures and page, and `quality.svg`, the
+//! histograms of scaled Jacobian, shape and stretch of the final hex mesh
+//! (the paper's Fig. 13), with `quality_raw.svg` for the mesh as extracted
+//! (both made by the daemon). Paths written go to stdout; progress to
+//! stderr.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use polycube_mesh::io::Format;
-use polycube_proto::pb::{self, Artifact, MeshFormat};
+use polycube_api::pb::{self, Artifact, MeshFormat};
 use tonic::Code;
 
 use crate::connect::{self, Target};
@@ -55,17 +55,19 @@ fn plugin_next_to_binaries() -> Option<PathBuf> {
     path.is_file().then_some(path)
 }
 
-/// Whether `model` holds a surface to tetrahedralize (STL, OBJ, PLY, OFF,
-/// by its content or else its name), decided before any daemon starts so a
-/// private daemon can be given the tetrahedralize plugin at start.
+/// The extensions of the surface formats the daemon reads.
+const SURFACE_EXTENSIONS: [&str; 4] = ["stl", "obj", "ply", "off"];
+
+/// Whether `model` is a surface to tetrahedralize, by its extension (STL,
+/// OBJ, PLY, OFF, any case), decided before any daemon starts so a private
+/// daemon can be given the tetrahedralize plugin at start. The daemon reads
+/// the file by its content; a surface under another name gets an error
+/// naming the plugin to give.
 fn looks_like_surface(model: &Path) -> bool {
-    let Ok(bytes) = std::fs::read(model) else {
-        return false;
-    };
-    let name = model.to_string_lossy();
-    Format::sniff(&bytes)
-        .or_else(|| Format::from_name(&name))
-        .is_some_and(Format::is_surface)
+    model
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| SURFACE_EXTENSIONS.iter().any(|s| e.eq_ignore_ascii_case(s)))
 }
 
 /// The plugins a private daemon is started with: the user's, and for a
@@ -261,8 +263,7 @@ pub async fn run(target: Option<Target>, args: RunArgs) -> anyhow::Result<()> {
             .done
             .not_implemented
             .iter()
-            .filter_map(|s| polycube_proto::kind_from_proto(*s))
-            .map(|k| k.name())
+            .map(|s| pb::Stage::name_of(*s))
             .collect();
         eprintln!("not run (no implementation yet): {}", names.join(", "));
     }
@@ -322,57 +323,10 @@ fn print_plugin(path: &Path, i: &pb::Implementation) {
     eprintln!(
         "plugin {}: {} {} {}",
         path.display(),
-        polycube_proto::kind_from_proto(i.stage).map_or("?", |k| k.name()),
+        pb::Stage::name_of(i.stage),
         i.name,
         i.version
     );
-}
-
-/// The quality histograms of a hex mesh in Medit form, measured here from
-/// the file the daemon exported, so the picture shows exactly that mesh.
-fn quality_svg(medit: &[u8]) -> anyhow::Result<String> {
-    let raw = polycube_mesh::io::read_bytes("hex.mesh", medit)
-        .context("reading back the exported hex mesh")?;
-    let hex = polycube_mesh::HexMesh {
-        positions: raw
-            .positions
-            .iter()
-            .map(|p| polycube_mesh::Vec3::new(p[0], p[1], p[2]))
-            .collect(),
-        hexes: raw.hexes,
-        boundary: Vec::new(),
-    };
-    if hex
-        .hexes
-        .iter()
-        .flatten()
-        .any(|&v| v >= hex.positions.len())
-    {
-        anyhow::bail!("the exported hex mesh refers to a vertex it does not have");
-    }
-    Ok(polycube_hexex::histogram_svg(&polycube_hexex::hex_quality(
-        &hex,
-    )))
-}
-
-/// The histograms of the raw hex mesh, drawn from the counts its report
-/// section keeps (the mesh itself is replaced by the improved one); `None`
-/// when extraction has not run.
-fn raw_quality_svg(report: &serde_json::Value) -> Option<String> {
-    let histogram = &report["hex"]["histogram"];
-    let counts = |key: &str| -> Option<Vec<usize>> {
-        let bins = histogram[key].as_array()?;
-        (bins.len() == polycube_hexex::histogram::BINS).then(|| {
-            bins.iter()
-                .map(|c| c.as_u64().map(|c| c as usize))
-                .collect()
-        })?
-    };
-    Some(polycube_hexex::histogram_svg_of_counts(&[
-        counts("scaled_jacobian")?,
-        counts("shape")?,
-        counts("stretch")?,
-    ]))
 }
 
 async fn write_outputs(
@@ -388,11 +342,6 @@ async fn write_outputs(
     std::fs::write(&report_path, format!("{report:#}\n"))
         .with_context(|| format!("writing {}", report_path.display()))?;
     println!("{}", report_path.display());
-    if let Some(svg) = raw_quality_svg(&report) {
-        let path = out.join("quality_raw.svg");
-        std::fs::write(&path, svg).with_context(|| format!("writing {}", path.display()))?;
-        println!("{}", path.display());
-    }
     let mesh_and_vtk = [MeshFormat::Medit, MeshFormat::Vtk];
     for (artifact, stem) in [
         (Artifact::Labels, "labels"),
@@ -419,12 +368,6 @@ async fn write_outputs(
                     std::fs::write(&path, &bytes)
                         .with_context(|| format!("writing {}", path.display()))?;
                     println!("{}", path.display());
-                    if artifact == Artifact::Hex && format == MeshFormat::Medit {
-                        let svg = out.join("quality.svg");
-                        std::fs::write(&svg, quality_svg(&bytes)?)
-                            .with_context(|| format!("writing {}", svg.display()))?;
-                        println!("{}", svg.display());
-                    }
                 }
                 // Its stage has no implementation yet: nothing to write, said once.
                 Err(s) if s.code() == Code::FailedPrecondition => {
@@ -436,8 +379,11 @@ async fn write_outputs(
             }
         }
     }
-    // Pictures and the page, made by the daemon so remote clients get them too.
+    // Pictures, histograms and the page, made by the daemon so remote
+    // clients get them too.
     for (artifact, file) in [
+        (Artifact::QualitySvg, "quality.svg"),
+        (Artifact::QualityRawSvg, "quality_raw.svg"),
         (Artifact::InputPng, "input.png"),
         (Artifact::DomainPng, "domain.png"),
         (Artifact::HexPng, "hex.png"),
@@ -455,17 +401,6 @@ async fn write_outputs(
             }
             Err(s) => return Err(s.into()),
         }
-    }
-    // The histograms are measured on the Medit file; fetch it when the
-    // user chose other hex formats.
-    if !hex_formats.contains(&MeshFormat::Medit)
-        && let Ok((_, bytes)) =
-            meshes::fetch(client, mesh_id, Artifact::Hex, MeshFormat::Medit).await
-    {
-        let svg = out.join("quality.svg");
-        std::fs::write(&svg, quality_svg(&bytes)?)
-            .with_context(|| format!("writing {}", svg.display()))?;
-        println!("{}", svg.display());
     }
     Ok(())
 }

@@ -1,8 +1,7 @@
 //! Step-wise orchestration: one subcommand per stage RPC, and `pipeline` for
 //! RunPipeline on a resident mesh. Each prints the stage's result on stdout.
 
-use polycube_pipeline::StageKind;
-use polycube_proto::pb;
+use polycube_api::pb::{self, Stage};
 use serde_json::{Value, json};
 
 use crate::connect::Client;
@@ -22,9 +21,9 @@ pub fn params(pairs: &[String]) -> anyhow::Result<pb::StageParams> {
 }
 
 /// Parses a stage name ("cut", "quaternion_field", ...; `-` works for `_`).
-pub fn stage(name: &str) -> anyhow::Result<StageKind> {
-    StageKind::from_name(&name.replace('-', "_")).ok_or_else(|| {
-        let known: Vec<&str> = StageKind::ALL.iter().map(|k| k.name()).collect();
+pub fn stage(name: &str) -> anyhow::Result<Stage> {
+    Stage::from_name(&name.replace('-', "_")).ok_or_else(|| {
+        let known: Vec<&str> = Stage::PIPELINE.iter().map(|k| k.name()).collect();
         Failure::new(
             USAGE,
             format!("unknown stage {name:?} (stages: {})", known.join(", ")),
@@ -37,7 +36,7 @@ pub fn stage(name: &str) -> anyhow::Result<StageKind> {
 pub fn result_json(r: &pb::StageResult) -> Value {
     json!({
         "mesh_id": r.mesh_id,
-        "stage": polycube_proto::kind_from_proto(r.stage).map_or("?", |k| k.name()),
+        "stage": Stage::name_of(r.stage),
         "implementation": r.implementation,
         "seconds": r.seconds,
         "report": serde_json::from_str::<Value>(&r.report_json).unwrap_or(Value::Null),
@@ -47,21 +46,22 @@ pub fn result_json(r: &pb::StageResult) -> Value {
 /// Runs one stage RPC and prints its result.
 pub async fn run_one(
     client: &mut Client,
-    kind: StageKind,
+    kind: Stage,
     step: bool,
     req: pb::StageRequest,
 ) -> anyhow::Result<()> {
     let result = match kind {
-        StageKind::Tetrahedralize => client.tetrahedralize(req).await?.into_inner(),
-        StageKind::Cut => client.cut(req).await?.into_inner(),
-        StageKind::QuaternionField => client.solve_quaternion_field(req).await?.into_inner(),
-        StageKind::Rounding if step => client.rounding_step(req).await?.into_inner(),
-        StageKind::Rounding => run_rounding(client, req).await?,
-        StageKind::HardAlign => client.hard_align(req).await?.into_inner(),
-        StageKind::Quantize => client.quantize(req).await?.into_inner(),
-        StageKind::Repair => client.repair_injectivity(req).await?.into_inner(),
-        StageKind::ExtractHex => client.extract_hex(req).await?.into_inner(),
-        StageKind::ImproveHex => client.improve_hex(req).await?.into_inner(),
+        Stage::Unspecified => anyhow::bail!("no stage given"),
+        Stage::Tetrahedralize => client.tetrahedralize(req).await?.into_inner(),
+        Stage::Cut => client.cut(req).await?.into_inner(),
+        Stage::QuaternionField => client.solve_quaternion_field(req).await?.into_inner(),
+        Stage::Rounding if step => client.rounding_step(req).await?.into_inner(),
+        Stage::Rounding => run_rounding(client, req).await?,
+        Stage::HardAlign => client.hard_align(req).await?.into_inner(),
+        Stage::Quantize => client.quantize(req).await?.into_inner(),
+        Stage::Repair => client.repair_injectivity(req).await?.into_inner(),
+        Stage::ExtractHex => client.extract_hex(req).await?.into_inner(),
+        Stage::ImproveHex => client.improve_hex(req).await?.into_inner(),
     };
     println!("{:#}", result_json(&result));
     Ok(())
@@ -91,8 +91,8 @@ async fn run_rounding(
 
 /// Per-stage choices from `--use STAGE=IMPL` and `--param STAGE.KEY=VALUE`.
 pub fn choices(uses: &[String], params: &[String]) -> anyhow::Result<Vec<pb::StageChoice>> {
-    fn slot(out: &mut Vec<pb::StageChoice>, kind: StageKind) -> &mut pb::StageChoice {
-        let stage = polycube_proto::kind_to_proto(kind) as i32;
+    fn slot(out: &mut Vec<pb::StageChoice>, kind: Stage) -> &mut pb::StageChoice {
+        let stage = kind as i32;
         let i = match out.iter().position(|c| c.stage == stage) {
             Some(i) => i,
             None => {
@@ -138,8 +138,7 @@ pub async fn run_pipeline(
     client: &mut Client,
     req: pb::RunPipelineRequest,
 ) -> anyhow::Result<PipelineOutcome> {
-    let stages = crate::stages::count_between(req.first, req.last);
-    let bars = Bars::new(stages);
+    let bars = Bars::new(Stage::range(req.first, req.last).len() as u64);
     let mut stream = match client.run_pipeline(req).await {
         Ok(s) => s.into_inner(),
         Err(e) => {
@@ -177,12 +176,7 @@ pub fn print_verdict(done: &pb::PipelineDone) -> anyhow::Result<()> {
     let Some(v) = &done.verdict else {
         return Ok(());
     };
-    let verdict = polycube_pipeline::Verdict {
-        valid: v.valid,
-        reasons: v.reasons.clone(),
-        labels: v.labels.clone(),
-    };
-    println!("{}", verdict.line());
+    println!("{}", v.line);
     if v.valid {
         Ok(())
     } else {
@@ -192,16 +186,6 @@ pub fn print_verdict(done: &pb::PipelineDone) -> anyhow::Result<()> {
         )
         .into())
     }
-}
-
-/// How many stages RunPipeline runs between `first` and `last`.
-pub fn count_between(first: i32, last: i32) -> u64 {
-    let first = polycube_proto::kind_from_proto(first).unwrap_or(StageKind::Cut);
-    let last = polycube_proto::kind_from_proto(last).unwrap_or(StageKind::ImproveHex);
-    StageKind::ALL
-        .iter()
-        .filter(|k| **k >= first && **k <= last)
-        .count() as u64
 }
 
 #[cfg(test)]
@@ -222,9 +206,6 @@ mod tests {
         assert_eq!(c[1].stage, pb::Stage::Cut as i32);
         assert!(choices(&["nonsense=x".into()], &[]).is_err());
         assert!(choices(&[], &["cut=1".into()]).is_err());
-        assert_eq!(
-            stage("quaternion-field").unwrap(),
-            StageKind::QuaternionField
-        );
+        assert_eq!(stage("quaternion-field").unwrap(), Stage::QuaternionField);
     }
 }

@@ -3,8 +3,12 @@
 //! exchange states through them. Encoding is total; decoding checks every
 //! length, index and number against the mesh, so it never panics and never
 //! builds a state a stage could trip over.
+//!
+//! The messages themselves are `polycube-api`'s, re-exported here as [`pb`]
+//! (without tonic) for the plugin ABI.
 
 mod check;
+pub mod error;
 mod mesh;
 #[cfg(test)]
 mod tests;
@@ -22,8 +26,8 @@ pub use mesh::{
     surface_to_proto, topology_summary,
 };
 
-use crate::error::ConversionError;
-use crate::pb;
+pub use error::ConversionError;
+pub use polycube_api::pb;
 
 /// The protobuf enum value of a stage.
 pub fn kind_to_proto(kind: StageKind) -> pb::Stage {

@@ -366,3 +366,29 @@ fn stage_enum_and_params_convert_both_ways() {
     assert_eq!(params_from_proto(Some(params_to_proto(&params))), params);
     assert_eq!(params_from_proto(None), Params::default());
 }
+
+#[test]
+fn the_api_names_and_orders_the_stages_as_the_pipeline_does() {
+    for kind in StageKind::ALL {
+        let stage = kind_to_proto(kind);
+        assert_eq!(stage.name(), kind.name());
+        assert_eq!(kind_from_proto(stage as i32), Some(kind));
+    }
+    let ends = [
+        None,
+        Some(StageKind::Tetrahedralize),
+        Some(StageKind::Rounding),
+        Some(StageKind::ImproveHex),
+    ];
+    for first in ends {
+        for last in ends {
+            let value = |k: Option<StageKind>| k.map_or(0, |k| kind_to_proto(k) as i32);
+            let api: Vec<pb::Stage> = pb::Stage::range(value(first), value(last));
+            let pipeline: Vec<pb::Stage> = StageKind::range(first, last)
+                .into_iter()
+                .map(kind_to_proto)
+                .collect();
+            assert_eq!(api, pipeline, "{first:?}..{last:?}");
+        }
+    }
+}

@@ -1,20 +1,13 @@
-//! The `polycube.v1` protobuf API: the generated messages (and, with the
-//! default `grpc` feature, the tonic client and server), the encoded file
-//! descriptor set for gRPC reflection, and lossless conversions between
-//! [`pb::PipelineState`] and [`polycube_pipeline::PipelineState`].
+//! The `polycube.v1` protobuf API of the daemon `polycubed`: the generated
+//! messages (and, with the default `grpc` feature, the tonic client and
+//! server), the encoded file descriptor set for gRPC reflection, and the
+//! stages' names and order ([`pb::Stage::name`], [`pb::Stage::range`]).
 //!
-//! Plugins depend on this crate with `default-features = false` to get the
-//! messages without tonic.
+//! This is the crate a Rust client depends on; it depends on nothing of the
+//! mesher. Plugins get the messages through `polycube-convert`, which
+//! depends on this crate with `default-features = false` (no tonic).
 
-pub mod convert;
-pub mod error;
-
-pub use convert::{
-    kind_from_proto, kind_to_proto, mesh_from_proto, mesh_to_proto, params_from_proto,
-    params_to_proto, state_from_proto, state_from_proto_with_mesh, state_to_proto,
-    state_to_proto_parts, topology_summary,
-};
-pub use error::ConversionError;
+mod stage;
 
 /// The generated `polycube.v1` messages and services.
 #[allow(missing_docs, clippy::all)]

@@ -40,6 +40,8 @@ ARTIFACTS: Dict[str, int] = {
     "domain-png": pb.ARTIFACT_DOMAIN_PNG,
     "hex-png": pb.ARTIFACT_HEX_PNG,
     "report-html": pb.ARTIFACT_REPORT_HTML,
+    "quality-svg": pb.ARTIFACT_QUALITY_SVG,
+    "quality-raw-svg": pb.ARTIFACT_QUALITY_RAW_SVG,
 }
 
 FORMATS: Dict[str, int] = {

@@ -7,13 +7,17 @@ use std::sync::Arc;
 
 use tonic::{Request, Status};
 
+use crate::error::ServerError;
+
 /// Reads a token file: its first line, trimmed; refuses an empty token.
-pub fn read_token(path: &Path) -> Result<String, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read token file {}: {e}", path.display()))?;
+pub fn read_token(path: &Path) -> Result<String, ServerError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ServerError::TokenFile {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let token = text.lines().next().unwrap_or("").trim().to_string();
     if token.is_empty() {
-        return Err(format!("token file {} is empty", path.display()));
+        return Err(ServerError::EmptyToken(path.to_path_buf()));
     }
     Ok(token)
 }

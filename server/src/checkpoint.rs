@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use polycube_pipeline::PipelineState;
 use prost::Message;
 
+use crate::error::ServerError;
 use crate::trust;
 
 /// Marks our files, so a stray file in the directory is not mistaken for one.
@@ -30,9 +31,13 @@ pub struct Checkpoints {
 impl Checkpoints {
     /// Uses `dir`, creating it (mode 0700) when missing; refuses a directory
     /// another user could write to. Returns the temporary files removed.
-    pub fn open(dir: &Path) -> Result<(Self, Vec<PathBuf>), String> {
+    pub fn open(dir: &Path) -> Result<(Self, Vec<PathBuf>), ServerError> {
         if !dir.exists() {
-            create_private_dir(dir).map_err(|e| format!("--state-dir {}: {e}", dir.display()))?;
+            create_private_dir(dir).map_err(|source| ServerError::Dir {
+                flag: "--state-dir",
+                path: dir.to_path_buf(),
+                source,
+            })?;
         }
         let dir = trust::trusted_dir(dir, "--state-dir")?;
         let cp = Checkpoints { dir };
@@ -61,7 +66,7 @@ impl Checkpoints {
 
     /// Writes the checkpoint of mesh `id` atomically and durably.
     pub fn save(&self, id: &str, state: &PipelineState) -> io::Result<()> {
-        let bytes = polycube_proto::state_to_proto(state).encode_to_vec();
+        let bytes = polycube_convert::state_to_proto(state).encode_to_vec();
         let tmp = self.dir.join(format!(".{id}{SUFFIX}{TMP_SUFFIX}"));
         // Whatever is there (a torn write, a planted link) is unlinked, not followed.
         match fs::remove_file(&tmp) {
@@ -168,34 +173,29 @@ fn open_no_follow(path: &Path) -> io::Result<File> {
     File::open(path)
 }
 
-fn read_state(path: &Path, max_bytes: u64) -> Result<PipelineState, String> {
-    let file = open_no_follow(path).map_err(|e| e.to_string())?;
-    let meta = file.metadata().map_err(|e| e.to_string())?;
+fn read_state(path: &Path, max_bytes: u64) -> Result<PipelineState, ServerError> {
+    let file = open_no_follow(path)?;
+    let meta = file.metadata()?;
     if !meta.is_file() {
-        return Err("not a regular file".into());
+        return Err(ServerError::CheckpointNotAFile);
     }
-    let too_big = |n: u64| {
-        format!(
-            "{n} bytes, more than the --max-memory-mb limit of {} MiB lets be resident",
-            max_bytes >> 20
-        )
+    let too_big = |bytes: u64| ServerError::CheckpointTooBig {
+        bytes,
+        limit: max_bytes,
     };
     if meta.len() > max_bytes {
         return Err(too_big(meta.len()));
     }
     let mut bytes = Vec::new();
-    file.take(max_bytes + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| e.to_string())?;
+    file.take(max_bytes + 1).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > max_bytes {
         return Err(too_big(bytes.len() as u64));
     }
     let body = bytes
         .strip_prefix(MAGIC)
-        .ok_or("not a polycube checkpoint (bad header)")?;
-    let pb = polycube_proto::pb::PipelineState::decode(body)
-        .map_err(|e| format!("corrupt checkpoint: {e}"))?;
-    polycube_proto::state_from_proto(pb).map_err(|e| format!("inconsistent checkpoint: {e}"))
+        .ok_or(ServerError::NotACheckpoint)?;
+    let pb = polycube_api::pb::PipelineState::decode(body)?;
+    Ok(polycube_convert::state_from_proto(pb)?)
 }
 
 #[cfg(all(test, unix))]
@@ -262,7 +262,7 @@ mod tests {
         let dir = fresh_dir("open");
         fs::create_dir_all(&dir).unwrap();
         fs::set_permissions(&dir, fs::Permissions::from_mode(0o777)).unwrap();
-        let e = Checkpoints::open(&dir).unwrap_err();
+        let e = Checkpoints::open(&dir).unwrap_err().to_string();
         assert!(e.contains("--state-dir") && e.contains("chmod go-w"), "{e}");
         let _ = fs::remove_dir_all(&dir);
     }

@@ -8,8 +8,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use polycube_api::pb;
 use polycube_pipeline::{Params, Progress, RunContext, Stage, StageKind, run_stage};
-use polycube_proto::pb;
 use tokio::sync::OwnedMutexGuard;
 use tonic::Status;
 use tracing::{info, info_span, warn};
@@ -96,11 +96,11 @@ pub async fn run_locked(
     };
     let kind = stage.info().kind;
     let what = format!("stage {} on mesh {}", kind.name(), entry.id);
-    let work = match daemon
-        .store
-        .ledger
-        .reserve(0, stage_working_bytes(kind, &guard.state, &params), &what)
-    {
+    let work = match daemon.store.ledger.reserve(
+        0,
+        stage_working_bytes(kind, &guard.state, &params),
+        &what,
+    ) {
         Ok(w) => w,
         Err(s) => return (Some(guard), Err(s)),
     };
@@ -226,7 +226,7 @@ fn run_blocking(
     let state = &slot.state;
     Ok(pb::StageResult {
         mesh_id: entry.id.clone(),
-        stage: polycube_proto::kind_to_proto(info.kind) as i32,
+        stage: polycube_convert::kind_to_proto(info.kind) as i32,
         implementation: info.name,
         seconds,
         report_json: serde_json::to_string(&state.report).unwrap_or_else(|_| "{}".into()),

@@ -1,16 +1,22 @@
 //! Artifacts of a mesh as files: the labelled boundary, the polycube domain
 //! (the cut-open mesh at the positions of the map f), the hex mesh, the
-//! report, the input and the raw state. Meshes go through the
-//! `polycube_mesh::io` writers; an artifact whose stage has not run is
+//! report, the input, the raw state, the pictures and the quality
+//! histograms. What each holds is the stages' own: the hex quality arrays
+//! are `polycube_hexex::hex_cell_data`, the domain is
+//! `polycube_hard_align::domain_mesh`, the label codes are
+//! `polycube_hard_align::domain::label_code`; meshes go through the
+//! `polycube_mesh::io` writers. An artifact whose stage has not run is
 //! FAILED_PRECONDITION naming the RPC that makes it.
 
+use polycube_api::pb::{self, Artifact, MeshFormat};
+use polycube_hard_align::domain::{domain_mesh, label_code};
+use polycube_hexex::{hex_cell_data, hex_quality, histogram_svg};
 use polycube_mesh::hex_mesh::{NO_LABEL, NO_PATCH};
 use polycube_mesh::io::{
     Cells, DataArray, Facets, MeshOutput, SolverMesh, write_inp, write_medit, write_msh, write_vtk,
     write_vtu,
 };
 use polycube_pipeline::{PipelineState, StageKind};
-use polycube_proto::pb::{self, Artifact, MeshFormat};
 use polycube_render::{
     RenderError, Scene, domain_scene, hex_scene, input_scene, render_png, report_html,
 };
@@ -71,13 +77,18 @@ pub fn artifact_file(
             Ok((format!("{stem}.domain.png"), png(&scene)?))
         }
         Artifact::HexPng => {
-            let hex = state.hex.as_ref().ok_or_else(|| {
-                Status::failed_precondition(format!(
-                    "there is no hex mesh yet: run {} first",
-                    StageKind::ExtractHex.rpc_name()
-                ))
-            })?;
+            let hex = require_hex(state)?;
             Ok((format!("{stem}.hex.png"), png(&hex_scene(hex))?))
+        }
+        Artifact::QualitySvg => {
+            let hex = require_hex(state)?;
+            let svg = histogram_svg(&hex_quality(hex));
+            Ok((format!("{stem}.quality.svg"), svg.into_bytes()))
+        }
+        Artifact::QualityRawSvg => {
+            let hex = state.raw_hex.as_ref().ok_or_else(no_hex)?;
+            let svg = histogram_svg(&hex_quality(hex));
+            Ok((format!("{stem}.quality_raw.svg"), svg.into_bytes()))
         }
         Artifact::ReportHtml => {
             let mut pictures = vec![("input, coloured by label", png(&input_scene(state))?)];
@@ -96,7 +107,7 @@ pub fn artifact_file(
         }
         Artifact::State => Ok((
             format!("{stem}.state.pb"),
-            polycube_proto::state_to_proto(state).encode_to_vec(),
+            polycube_convert::state_to_proto(state).encode_to_vec(),
         )),
         Artifact::Input => {
             // A surface not yet tetrahedralized: its triangles and references.
@@ -122,29 +133,20 @@ pub fn artifact_file(
             Ok((format!("{stem}.labels.{ext}"), write(&out, format)?))
         }
         Artifact::Domain => {
-            let (Some(cut), Some(map)) = (&state.cut, &state.map) else {
+            if state.cut.is_none() || state.map.is_none() {
                 return Err(Status::failed_precondition(
                     "the polycube domain needs the map f: run SolveQuaternionField first",
                 ));
-            };
-            let labels = state
-                .labels
-                .clone()
-                .unwrap_or_else(|| vec![None; m.conn().boundary.len()]);
-            let positions: Vec<[f64; 3]> = map.iter().map(|p| [p.x, p.y, p.z]).collect();
-            let triangles = domain_triangles(state, &cut.chart.tet_vertices)?;
-            let mut out = MeshOutput::new(&positions, Cells::Tets(&cut.chart.tet_vertices));
-            out.facets = Facets::Triangles(&triangles);
-            out.facet_data = label_arrays(&labels, format);
+            }
+            let domain = domain_mesh(state).map_err(|e| Status::internal(e.to_string()))?;
+            let mut out = domain.output();
+            if medit(format) {
+                out.facet_data = vec![medit_references("label", &domain.facet_labels)];
+            }
             Ok((format!("{stem}.domain.{ext}"), write(&out, format)?))
         }
         Artifact::Hex => {
-            let hex = state.hex.as_ref().ok_or_else(|| {
-                Status::failed_precondition(format!(
-                    "there is no hex mesh yet: run {} first",
-                    StageKind::ExtractHex.rpc_name()
-                ))
-            })?;
+            let hex = require_hex(state)?;
             let positions: Vec<[f64; 3]> = hex.positions.iter().map(|p| [p.x, p.y, p.z]).collect();
             let name = format!("{stem}.hex.{ext}");
             if solver_format {
@@ -163,45 +165,11 @@ pub fn artifact_file(
                 .map(|b| hex.face_vertices(b.hex, b.face))
                 .collect();
             let mut out = MeshOutput::new(&positions, Cells::Hexes(&hex.hexes));
-            out.cell_data = hex_quality_arrays(hex, format);
+            out.cell_data = hex_cell_data(&hex_quality(hex));
             out.facets = Facets::Quads(&quads);
             out.facet_data = boundary_arrays(&boundary, format);
             Ok((name, write(&out, format)?))
         }
-    }
-}
-
-/// Per-hex quality (Verdict's scaled Jacobian, shape and stretch) as VTK
-/// arrays. Medit holds one integer per element, its reference, so there it
-/// is 1 for a hex with positive scaled Jacobian and 2 for any other, enough
-/// to select the bad ones in a Medit viewer.
-fn hex_quality_arrays(hex: &polycube_mesh::HexMesh, format: MeshFormat) -> Vec<DataArray> {
-    use polycube_mesh::quality::{hex_scaled_jacobian, hex_shape, hex_stretch};
-    let corners = |h: &[usize; 8]| h.map(|v| hex.positions[v]);
-    let jacobian: Vec<f64> = hex
-        .hexes
-        .iter()
-        .map(|h| hex_scaled_jacobian(&corners(h)))
-        .collect();
-    match format {
-        MeshFormat::Unspecified | MeshFormat::Medit => vec![DataArray::int(
-            "positive_one_else_two",
-            jacobian
-                .iter()
-                .map(|&j| if j > 0.0 { 1 } else { 2 })
-                .collect(),
-        )],
-        _ => vec![
-            DataArray::float("scaled_jacobian", jacobian),
-            DataArray::float(
-                "shape",
-                hex.hexes.iter().map(|h| hex_shape(&corners(h))).collect(),
-            ),
-            DataArray::float(
-                "stretch",
-                hex.hexes.iter().map(|h| hex_stretch(&corners(h))).collect(),
-            ),
-        ],
     }
 }
 
@@ -220,10 +188,10 @@ fn boundary_arrays(
         }
     };
     match format {
-        MeshFormat::Unspecified | MeshFormat::Medit => vec![DataArray::int(
-            "patch_plus_one",
-            boundary.iter().map(|b| patch(b) + 1).collect(),
-        )],
+        MeshFormat::Unspecified | MeshFormat::Medit => {
+            let patches: Vec<i64> = boundary.iter().map(patch).collect();
+            vec![medit_references("patch", &patches)]
+        }
         _ => vec![
             DataArray::int("patch", boundary.iter().map(patch).collect()),
             DataArray::int(
@@ -262,47 +230,41 @@ fn require_labels(state: &PipelineState) -> Result<Vec<Option<polycube_pipeline:
     })
 }
 
-/// The facet arrays: in Medit the first integer array is the triangles'
-/// reference, so it is the label + 1 (0: unset, 1..6: +x..-z); VTK gets the
-/// label itself (-1: unset, 0..5).
+/// The facet arrays of labels: the code of
+/// [`polycube_hard_align::domain::label_code`] (-1: unset, 0..5: +x..-z);
+/// in Medit, where the first integer array is the triangles' reference,
+/// that code + 1 (0: unset).
 fn label_arrays(labels: &[Option<polycube_pipeline::Axis>], format: MeshFormat) -> Vec<DataArray> {
-    let label = |a: &Option<polycube_pipeline::Axis>| a.map_or(-1, |a| a.index() as i64);
-    match format {
-        MeshFormat::Unspecified | MeshFormat::Medit => {
-            vec![DataArray::int(
-                "label_plus_one",
-                labels.iter().map(|a| label(a) + 1).collect(),
-            )]
-        }
-        _ => vec![DataArray::int("label", labels.iter().map(label).collect())],
+    let codes: Vec<i64> = labels.iter().map(|&a| label_code(a)).collect();
+    if medit(format) {
+        vec![medit_references("label", &codes)]
+    } else {
+        vec![DataArray::int("label", codes)]
     }
 }
 
-/// Boundary triangles of the mesh in chart vertices: each corner becomes the
-/// chart vertex of that corner in the tet the facet bounds.
-fn domain_triangles(
-    state: &PipelineState,
-    chart: &[[usize; 4]],
-) -> Result<Vec<[usize; 3]>, Status> {
-    let m = state.mesh.mesh();
-    m.conn()
-        .boundary
-        .iter()
-        .map(|b| {
-            let tet = m.tets()[b.tet];
-            let mut tri = [0; 3];
-            for (slot, v) in tri.iter_mut().zip(b.vertices) {
-                let k = tet.iter().position(|&c| c == v).ok_or_else(|| {
-                    Status::internal(format!(
-                        "boundary facet {} is not a face of its tet {}",
-                        b.facet, b.tet
-                    ))
-                })?;
-                *slot = chart[b.tet][k];
-            }
-            Ok(tri)
-        })
-        .collect()
+/// Whether `format` writes Medit (the default).
+fn medit(format: MeshFormat) -> bool {
+    matches!(format, MeshFormat::Unspecified | MeshFormat::Medit)
+}
+
+/// Codes that are -1 where unknown as Medit references, which are
+/// non-negative: the code + 1.
+fn medit_references(name: &str, codes: &[i64]) -> DataArray {
+    DataArray::int(name, codes.iter().map(|c| c + 1).collect())
+}
+
+/// FAILED_PRECONDITION: there is no hex mesh yet.
+fn no_hex() -> Status {
+    Status::failed_precondition(format!(
+        "there is no hex mesh yet: run {} first",
+        StageKind::ExtractHex.rpc_name()
+    ))
+}
+
+/// The hex mesh, or [`no_hex`].
+fn require_hex(state: &PipelineState) -> Result<&polycube_mesh::HexMesh, Status> {
+    state.hex.as_deref().ok_or_else(no_hex)
 }
 
 fn write(out: &MeshOutput, format: MeshFormat) -> Result<Vec<u8>, Status> {

@@ -4,6 +4,7 @@
 //! network is trusted, and an open TCP port on loopback is announced with a
 //! warning, because every local user and process can connect to it.
 
+use crate::error::ServerError;
 use crate::listen::Listen;
 
 /// What protects the listener.
@@ -20,22 +21,17 @@ pub struct Exposure<'a> {
 
 impl Exposure<'_> {
     /// Refuses an unsafe set-up; otherwise the warning to print at start, if any.
-    pub fn check(&self) -> Result<Option<String>, String> {
+    pub fn check(&self) -> Result<Option<String>, ServerError> {
         let addr = match self.listen {
             Listen::Unix(_) => return Ok(None),
             Listen::Tcp(a) => a,
         };
         let beyond = !addr.ip().is_loopback();
         match (beyond, self.token, self.tls) {
-            (true, false, _) => Err(format!(
-                "listening on {addr} (beyond loopback) requires --token-file: without one anybody \
-                 on the network could load meshes, run stages and read the results"
-            )),
-            (true, true, false) if !self.insecure_token => Err(format!(
-                "listening on {addr} (beyond loopback) with a token requires TLS (--tls-cert and \
-                 --tls-key): over plain HTTP the token can be read off the network; give \
-                 --insecure-token only if the network itself is private"
-            )),
+            (true, false, _) => Err(ServerError::OpenBeyondLoopback(*addr)),
+            (true, true, false) if !self.insecure_token => {
+                Err(ServerError::ClearTokenBeyondLoopback(*addr))
+            }
             (true, true, false) => Ok(Some(format!(
                 "--insecure-token: the bearer token crosses the network to {addr} in clear text; \
                  anyone who can watch that traffic can use this daemon"
@@ -67,6 +63,7 @@ mod tests {
             insecure_token: insecure,
         }
         .check()
+        .map_err(|e| e.to_string())
     }
 
     #[test]

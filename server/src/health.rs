@@ -1,7 +1,7 @@
 //! The standard gRPC health service (`grpc.health.v1.Health`): SERVING while
 //! the daemon accepts calls, NOT_SERVING once shutdown has begun.
 
-use polycube_proto::pb::polycube_service_server::PolycubeServiceServer;
+use polycube_api::pb::polycube_service_server::PolycubeServiceServer;
 use tonic_health::server::{HealthReporter, health_reporter};
 
 use crate::service::Service;

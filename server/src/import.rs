@@ -12,6 +12,7 @@ use std::path::{Component, Path, PathBuf};
 
 use tonic::Status;
 
+use crate::error::ServerError;
 use crate::limits::Limits;
 
 /// The import directory, canonical.
@@ -30,11 +31,15 @@ pub fn refused() -> Status {
 
 impl ImportDir {
     /// Uses `dir`, which must exist.
-    pub fn open(dir: &Path) -> Result<Self, String> {
-        let dir = std::fs::canonicalize(dir)
-            .map_err(|e| format!("--import-dir {}: {e}", dir.display()))?;
+    pub fn open(dir: &Path) -> Result<Self, ServerError> {
+        let flag = "--import-dir";
+        let dir = std::fs::canonicalize(dir).map_err(|source| ServerError::Dir {
+            flag,
+            path: dir.to_path_buf(),
+            source,
+        })?;
         if !dir.is_dir() {
-            return Err(format!("--import-dir {} is not a directory", dir.display()));
+            return Err(ServerError::NotADirectory { flag, path: dir });
         }
         Ok(ImportDir { dir })
     }

@@ -95,57 +95,6 @@ where
     }
 }
 
-/// An estimate of the heap bytes a state holds, counting each array once by
-/// its element size; connectivity and topology of the mesh are included.
-pub fn state_bytes(state: &PipelineState) -> u64 {
-    let m = state.mesh.mesh();
-    let conn = m.conn();
-    let (v, t) = (m.vertex_count() as u64, m.tet_count() as u64);
-    let (f, e, b) = (
-        conn.facets.len() as u64,
-        conn.edges.len() as u64,
-        conn.boundary.len() as u64,
-    );
-    // positions 24, tets 32, tet_origin 8, tet_facets/neighbors 64, tet_edges 48,
-    // topology 8 per tet; facets 24 + facet_tets 16 + facet_edges 24 +
-    // facet_boundary 8; edges 16, the edge-facet incidence (offset and about
-    // five facets) 48, a flag; boundary facets about 80 each.
-    let mut bytes = 24 * v + (32 + 8 + 64 + 48 + 8) * t + 72 * f + 72 * e + 96 * b;
-    if let Some(s) = &state.surface {
-        // positions 24, triangles 24, references and lines 16 per triangle.
-        bytes += 24 * s.positions.len() as u64 + 40 * s.triangles.len() as u64;
-    }
-    if let Some(cut) = &state.cut {
-        bytes +=
-            8 * (cut.cut_facets.len() * 4 + cut.cut_edges.len() + cut.complex_edges.len()) as u64;
-        bytes += 32 * t + 8 * cut.chart.vertex_count() as u64;
-    }
-    if state.quaternions.is_some() {
-        bytes += 32 * t;
-    }
-    if state.labels.is_some() {
-        bytes += 2 * b;
-    }
-    if let Some(r) = &state.rounding {
-        bytes += 4 * r.label_changes.len() as u64;
-    }
-    if let Some(tr) = &state.transitions {
-        bytes += 32 * tr.len() as u64;
-    }
-    if let Some(map) = &state.map {
-        bytes += 24 * map.len() as u64;
-    }
-    for hex in [&state.hex, &state.raw_hex].into_iter().flatten() {
-        bytes += 24 * hex.positions.len() as u64 + 64 * hex.hexes.len() as u64;
-    }
-    bytes
-        + state
-            .report
-            .values()
-            .map(|s| s.to_string().len() as u64)
-            .sum::<u64>()
-}
-
 /// An estimate of the memory a stage of `kind` takes while it runs on
 /// `state`, beyond the resident state and caches: the parts of the state it
 /// rewrites, its own working memory (fields, sparse systems and their
@@ -159,7 +108,7 @@ pub fn stage_working_bytes(kind: StageKind, state: &PipelineState, params: &Para
         StageKind::Tetrahedralize => {
             return match &state.surface {
                 // A tet input passes through: a copy of the state's handles.
-                None => state_bytes(state) / 2 + WORKING_FLOOR,
+                None => state.memory_bytes() / 2 + WORKING_FLOOR,
                 Some(surface) => tetrahedralize_bytes(surface, params) + WORKING_FLOOR,
             };
         }
@@ -172,7 +121,7 @@ pub fn stage_working_bytes(kind: StageKind, state: &PipelineState, params: &Para
         StageKind::ExtractHex => 1000,
         StageKind::ImproveHex => 1000,
     };
-    state_bytes(state) / 2 + (per_tet * tets) + cache_bytes(kind, tets) + WORKING_FLOOR
+    state.memory_bytes() / 2 + (per_tet * tets) + cache_bytes(kind, tets) + WORKING_FLOOR
 }
 
 /// An estimate of what filling `surface` with tets takes: the tets expected
@@ -183,7 +132,7 @@ pub fn stage_working_bytes(kind: StageKind, state: &PipelineState, params: &Para
 /// and the copies in and out of it, about 1 KB) plus those of validating
 /// and splitting its output and building the new state like a loaded file
 /// (about 2 KB: [`PARSE_FACTOR`] times the 36 bytes per tet of a Medit
-/// file, plus [`state_bytes`]' 500). A size the stage will refuse counts
+/// file, plus [`PipelineState::memory_bytes`]' 500). A size the stage will refuse counts
 /// as the default size; the stage refuses it before allocating.
 fn tetrahedralize_bytes(surface: &SurfaceMesh, params: &Params) -> u64 {
     let size = tetrahedralize::tet_size(surface, params)

@@ -53,6 +53,8 @@ mod unix {
 
     use tokio::net::UnixListener;
 
+    use crate::error::ServerError;
+
     /// The socket file, removed when dropped (the daemon stops).
     #[derive(Debug)]
     pub struct SocketFile(PathBuf);
@@ -69,21 +71,22 @@ mod unix {
     /// Binds a socket at `path` that only this user can connect to. A socket
     /// file nobody answers on (left by a daemon that died) is replaced; any
     /// other file there is refused rather than deleted.
-    pub fn bind_unix(path: &Path) -> Result<(UnixListener, SocketFile), String> {
-        let shown = path.display();
+    pub fn bind_unix(path: &Path) -> Result<(UnixListener, SocketFile), ServerError> {
+        let taken = |why| ServerError::SocketTaken {
+            path: path.to_path_buf(),
+            why,
+        };
         if let Ok(meta) = std::fs::symlink_metadata(path) {
             if !meta.file_type().is_socket() {
-                return Err(format!(
-                    "cannot listen on unix:{shown}: the path exists and is not a socket"
-                ));
+                return Err(taken("the path exists and is not a socket"));
             }
             if std::os::unix::net::UnixStream::connect(path).is_ok() {
-                return Err(format!(
-                    "cannot listen on unix:{shown}: another daemon is listening there"
-                ));
+                return Err(taken("another daemon is listening there"));
             }
-            std::fs::remove_file(path)
-                .map_err(|e| format!("cannot remove the stale socket {shown}: {e}"))?;
+            std::fs::remove_file(path).map_err(|source| ServerError::StaleSocket {
+                path: path.to_path_buf(),
+                source,
+            })?;
         }
         // The socket takes its mode from the umask at bind time; a strict
         // umask leaves no moment in which another user could connect.
@@ -93,10 +96,17 @@ mod unix {
         let bound = UnixListener::bind(path);
         // SAFETY: as above, restoring the previous mask.
         unsafe { libc::umask(old) };
-        let listener = bound.map_err(|e| format!("cannot listen on unix:{shown}: {e}"))?;
+        let listener = bound.map_err(|source| ServerError::Bind {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let file = SocketFile(path.to_path_buf());
-        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))
-            .map_err(|e| format!("cannot restrict the socket {shown} to its owner: {e}"))?;
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).map_err(
+            |source| ServerError::SocketMode {
+                path: path.to_path_buf(),
+                source,
+            },
+        )?;
         Ok((listener, file))
     }
 }
@@ -143,7 +153,12 @@ mod tests {
             let (listener, file) = bind_unix(&path).unwrap();
             let mode = std::fs::metadata(&path).unwrap().permissions().mode() & 0o777;
             assert_eq!(mode, 0o600);
-            assert!(bind_unix(&path).unwrap_err().contains("another daemon"));
+            assert!(
+                bind_unix(&path)
+                    .unwrap_err()
+                    .to_string()
+                    .contains("another daemon")
+            );
             // A socket left behind without a listener (SocketFile not dropped).
             drop(listener);
             std::mem::forget(file);
@@ -152,7 +167,12 @@ mod tests {
         let plain = dir.join("plain");
         std::fs::write(&plain, "keep me").unwrap();
         rt.block_on(async {
-            assert!(bind_unix(&plain).unwrap_err().contains("not a socket"));
+            assert!(
+                bind_unix(&plain)
+                    .unwrap_err()
+                    .to_string()
+                    .contains("not a socket")
+            );
         });
         assert_eq!(std::fs::read_to_string(&plain).unwrap(), "keep me");
         let _ = std::fs::remove_dir_all(&dir);

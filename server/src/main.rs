@@ -5,12 +5,14 @@ mod admission;
 mod auth;
 mod cancel;
 mod checkpoint;
+mod error;
 mod exec;
 mod export;
 mod exposure;
 mod footprint;
 mod health;
 mod import;
+mod inspect;
 mod ledger;
 mod limits;
 mod listen;
@@ -32,8 +34,9 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Duration;
 
+use anyhow::Context;
 use clap::Parser;
-use polycube_proto::pb::polycube_service_server::PolycubeServiceServer;
+use polycube_api::pb::polycube_service_server::PolycubeServiceServer;
 use tokio_stream::Stream;
 use tonic::transport::Server;
 use tonic::transport::server::{Connected, Router, TcpIncoming};
@@ -125,14 +128,14 @@ fn main() -> ExitCode {
     match runtime.block_on(serve(args)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            error!("{e}");
-            eprintln!("polycubed: {e}");
+            error!("{e:#}");
+            eprintln!("polycubed: {e:#}");
             ExitCode::from(2)
         }
     }
 }
 
-async fn serve(args: Args) -> Result<(), String> {
+async fn serve(args: Args) -> anyhow::Result<()> {
     let token = args
         .token_file
         .as_deref()
@@ -212,7 +215,7 @@ async fn serve(args: Args) -> Result<(), String> {
         let loaded = daemon
             .plugins
             .load(p)
-            .map_err(|s| s.message().to_string())?;
+            .map_err(|s| anyhow::anyhow!("{}", s.message()))?;
         info!(plugin = %p.display(), implementations = loaded.len(), "plugin loaded");
     }
     info!(
@@ -234,19 +237,13 @@ async fn serve(args: Args) -> Result<(), String> {
     ));
     let (reporter, health_svc) = health::health().await;
     // Both versions: grpcio-reflection and older tools still speak v1alpha.
-    let reflection_v1 = reflection_builder()
-        .build_v1()
-        .map_err(|e| format!("reflection: {e}"))?;
-    let reflection_v1alpha = reflection_builder()
-        .build_v1alpha()
-        .map_err(|e| format!("reflection: {e}"))?;
+    let reflection_v1 = reflection_builder().build_v1().context("reflection")?;
+    let reflection_v1alpha = reflection_builder().build_v1alpha().context("reflection")?;
 
     let mut builder = Server::builder();
     let scheme = match (&args.tls_cert, &args.tls_key) {
         (Some(cert), Some(key)) => {
-            builder = builder
-                .tls_config(tls::config(cert, key)?)
-                .map_err(|e| format!("TLS: {e}"))?;
+            builder = builder.tls_config(tls::config(cert, key)?).context("TLS")?;
             "https"
         }
         _ => "http",
@@ -259,19 +256,18 @@ async fn serve(args: Args) -> Result<(), String> {
     let grace = Duration::from_secs(args.shutdown_grace_s);
     match &args.listen {
         Listen::Tcp(addr) => {
-            let incoming =
-                TcpIncoming::bind(*addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
-            let local = incoming.local_addr().map_err(|e| e.to_string())?;
+            let incoming = TcpIncoming::bind(*addr)
+                .map_err(|e| anyhow::anyhow!("cannot listen on {addr}: {e}"))?;
+            let local = incoming.local_addr()?;
             announce(&format!("{scheme}://{local}"));
             run(router, incoming, &reporter, grace).await?;
         }
         #[cfg(unix)]
         Listen::Unix(path) => {
             if tls {
-                return Err(
+                anyhow::bail!(
                     "--tls-cert is for TCP listeners: on a unix: socket the file \
-                            permissions decide who connects"
-                        .into(),
+                     permissions decide who connects"
                 );
             }
             let (listener, _socket) = listen::bind_unix(path)?;
@@ -280,7 +276,7 @@ async fn serve(args: Args) -> Result<(), String> {
             run(router, incoming, &reporter, grace).await?;
         }
         #[cfg(not(unix))]
-        Listen::Unix(_) => return Err("unix: sockets need a Unix system".into()),
+        Listen::Unix(_) => anyhow::bail!("unix: sockets need a Unix system"),
     }
     info!(peak = daemon.workers.peak(), "stopped; most stages at once");
     Ok(())
@@ -299,7 +295,7 @@ async fn run<I, IO, IE>(
     incoming: I,
     reporter: &tonic_health::server::HealthReporter,
     grace: Duration,
-) -> Result<(), String>
+) -> anyhow::Result<()>
 where
     I: Stream<Item = Result<IO, IE>>,
     IO: tokio::io::AsyncRead + tokio::io::AsyncWrite + Connected + Unpin + Send + 'static,
@@ -311,7 +307,7 @@ where
     });
     tokio::pin!(server);
     tokio::select! {
-        r = &mut server => return r.map_err(|e| format!("server: {e}")),
+        r = &mut server => return r.context("server"),
         _ = shutdown_signal() => {}
     }
     info!(
@@ -321,7 +317,7 @@ where
     health::shutting_down(reporter).await;
     let _ = stop_tx.send(());
     match tokio::time::timeout(grace, server).await {
-        Ok(r) => r.map_err(|e| format!("server: {e}"))?,
+        Ok(r) => r.context("server")?,
         Err(_) => warn!(
             "calls still running after the grace period; exiting (finished stages are checkpointed)"
         ),
@@ -331,7 +327,7 @@ where
 
 fn reflection_builder() -> tonic_reflection::server::Builder<'static> {
     tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(polycube_proto::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(polycube_api::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
 }
 

@@ -8,11 +8,11 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
 
+use polycube_api::pb::upload_mesh_request::Part;
+use polycube_api::pb::{self, MeshFormat};
 use polycube_mesh::io::{self, Format};
 use polycube_mesh::{MeshError, MeshErrorKind, PreparedMesh, SurfaceMesh};
 use polycube_pipeline::PipelineState;
-use polycube_proto::pb::upload_mesh_request::Part;
-use polycube_proto::pb::{self, MeshFormat};
 use tonic::{Code, Status, Streaming};
 use tracing::info;
 
@@ -75,11 +75,7 @@ async fn load_bytes(
             Echo::Allowed => mesh_status(e),
             Echo::Withheld => withheld_mesh_status(e),
         };
-        let raw = match format {
-            Some(f) => io::read_format(f, &name, &bytes),
-            None => io::read_bytes(&name, &bytes),
-        }
-        .map_err(status)?;
+        let raw = read(&name, format, &bytes).map_err(status)?;
         drop(bytes);
         if raw.is_surface() {
             let surface = SurfaceMesh::from_raw(&raw).map_err(status);
@@ -99,13 +95,9 @@ async fn load_bytes(
     .await
     .map_err(join_status)??;
     let adder = daemon.clone();
-    let entry = tokio::task::spawn_blocking(move || {
-        adder
-            .store
-            .add(prepared, reservation)
-    })
-    .await
-    .map_err(join_status)??;
+    let entry = tokio::task::spawn_blocking(move || adder.store.add(prepared, reservation))
+        .await
+        .map_err(join_status)??;
     info!(
         mesh = %entry.id,
         booked_mb = daemon.store.ledger.usage().bytes >> 20,
@@ -153,14 +145,45 @@ pub async fn load_path(
     load_bytes(daemon, name, format, bytes, reservation, Echo::Withheld).await
 }
 
-/// UploadMesh: a header, then the file in chunks. The mesh slot and the
-/// bytes are reserved as they arrive, before they are buffered, and the
-/// size limit is checked likewise, so an oversized upload is refused
-/// without buffering it.
+/// UploadMesh: a header, then the file in chunks (see [`receive`]).
 pub async fn upload(
     daemon: &Arc<Daemon>,
-    mut stream: Streaming<pb::UploadMeshRequest>,
+    stream: Streaming<pb::UploadMeshRequest>,
 ) -> Result<Arc<MeshEntry>, Status> {
+    let upload = receive(daemon, stream, 1).await?;
+    load_bytes(
+        daemon,
+        upload.name,
+        upload.format,
+        upload.bytes,
+        upload.reservation,
+        Echo::Allowed,
+    )
+    .await
+}
+
+/// A file a client sent, with what it holds of the ledger.
+pub struct Upload {
+    /// The name it was sent under ("upload" when none).
+    pub name: String,
+    /// The format the client named, if any.
+    pub format: Option<Format>,
+    /// The file.
+    pub bytes: Vec<u8>,
+    /// The mesh slots asked for and the bytes received.
+    pub reservation: Reservation,
+}
+
+/// Receives an upload stream: a header, then the file in chunks. `meshes`
+/// mesh slots (1 to keep the mesh, 0 to only look at it) and the bytes
+/// are reserved as they arrive, before they are buffered, and the size
+/// limit is checked likewise, so an oversized upload is refused without
+/// buffering it.
+pub async fn receive(
+    daemon: &Arc<Daemon>,
+    mut stream: Streaming<pb::UploadMeshRequest>,
+    meshes: usize,
+) -> Result<Upload, Status> {
     let limits = daemon.store.limits;
     let first = next_part(&mut stream).await?;
     let header = match first.and_then(|m| m.part) {
@@ -180,7 +203,10 @@ pub async fn upload(
         header.name
     };
     let what = format!("the upload of {name}");
-    let mut reservation = daemon.store.ledger.reserve(1, header.total_bytes, &what)?;
+    let mut reservation = daemon
+        .store
+        .ledger
+        .reserve(meshes, header.total_bytes, &what)?;
     let mut bytes = Vec::new();
     while let Some(msg) = next_part(&mut stream).await? {
         match msg.part {
@@ -198,7 +224,25 @@ pub async fn upload(
             None => {}
         }
     }
-    load_bytes(daemon, name, format, bytes, reservation, Echo::Allowed).await
+    Ok(Upload {
+        name,
+        format,
+        bytes,
+        reservation,
+    })
+}
+
+/// Reads `bytes` as a mesh file: in `format`, else guessed from the name
+/// and the content.
+pub fn read(
+    name: &str,
+    format: Option<Format>,
+    bytes: &[u8],
+) -> Result<polycube_mesh::RawMesh, MeshError> {
+    match format {
+        Some(f) => io::read_format(f, name, bytes),
+        None => io::read_bytes(name, bytes),
+    }
 }
 
 /// An upload that sends nothing for this long is dropped: it holds a mesh

@@ -7,26 +7,16 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use polycube_api::pb;
+use polycube_api::pb::pipeline_event::Event;
 use polycube_pipeline::verdict::refinement;
 use polycube_pipeline::{Params, PipelineState, Progress, StageKind, Verdict};
-use polycube_proto::pb;
-use polycube_proto::pb::pipeline_event::Event;
 use tokio::sync::{OwnedMutexGuard, mpsc};
 use tonic::{Code, Status};
 
 use crate::exec::{Daemon, ProgressSink, run_locked};
 use crate::outbox::Outbox;
 use crate::store::{MeshEntry, MeshSlot};
-
-/// The stages RunPipeline runs, in order, from `first` to `last`.
-pub fn stages_between(first: Option<StageKind>, last: Option<StageKind>) -> Vec<StageKind> {
-    let first = first.unwrap_or(StageKind::Cut);
-    let last = last.unwrap_or(StageKind::ImproveHex);
-    StageKind::ALL
-        .into_iter()
-        .filter(|k| *k >= first && *k <= last)
-        .collect()
-}
 
 /// A progress sink that forwards to a channel, dropping reports when the
 /// client reads slower than the stage reports (the stage never waits), and
@@ -43,7 +33,7 @@ pub fn channel_sink<T: Send + 'static>(
             return;
         }
         let msg = pb::Progress {
-            stage: polycube_proto::kind_to_proto(kind) as i32,
+            stage: polycube_convert::kind_to_proto(kind) as i32,
             implementation: implementation.clone(),
             fraction: p.fraction,
             message: p.message,
@@ -106,7 +96,7 @@ impl PipelineCall {
                 Err(s) if s.code() == Code::Unimplemented && self.stop_at_unimplemented => {
                     let rest = stages[i..]
                         .iter()
-                        .map(|k| polycube_proto::kind_to_proto(*k) as i32)
+                        .map(|k| polycube_convert::kind_to_proto(*k) as i32)
                         .collect();
                     let message = format!("stopped before stage {}: {}", kind.name(), s.message());
                     return Ended::Unimplemented(rest, message);
@@ -115,9 +105,9 @@ impl PipelineCall {
             };
             let name = stage.info().name;
             self.out.post(event(Event::Started(pb::StageChoice {
-                stage: polycube_proto::kind_to_proto(kind) as i32,
+                stage: polycube_convert::kind_to_proto(kind) as i32,
                 implementation: name.clone(),
-                params: Some(polycube_proto::params_to_proto(&params)),
+                params: Some(polycube_convert::params_to_proto(&params)),
             })));
             let sink = channel_sink(
                 self.tx.clone(),
@@ -234,9 +224,9 @@ pub async fn run_pipeline(
     };
     // A surface not yet filled with tets starts where it must.
     let untetrahedralized = call.state().is_some_and(|s| s.mesh.is_empty());
-    let first = polycube_proto::kind_from_proto(req.first)
+    let first = polycube_convert::kind_from_proto(req.first)
         .or(untetrahedralized.then_some(StageKind::Tetrahedralize));
-    let stages = stages_between(first, polycube_proto::kind_from_proto(req.last));
+    let stages = StageKind::range(first, polycube_convert::kind_from_proto(req.last));
     let mut ended = call.run(&stages, &choices, &|_| None).await;
     let mut verdict = call.verdict(&ended);
     let user_quantize = choices
@@ -306,6 +296,7 @@ pub async fn run_pipeline(
                 not_implemented,
                 message,
                 verdict: verdict.map(|v| pb::Verdict {
+                    line: v.line(),
                     valid: v.valid,
                     reasons: v.reasons,
                     labels: v.labels,
@@ -336,16 +327,16 @@ mod tests {
 
     #[test]
     fn the_pipeline_spans_the_requested_stages() {
-        assert_eq!(stages_between(None, None), StageKind::ALL[1..].to_vec());
+        assert_eq!(StageKind::range(None, None), StageKind::ALL[1..].to_vec());
         assert_eq!(
-            stages_between(Some(StageKind::Tetrahedralize), None),
+            StageKind::range(Some(StageKind::Tetrahedralize), None),
             StageKind::ALL.to_vec()
         );
         assert_eq!(
-            stages_between(Some(StageKind::Rounding), Some(StageKind::HardAlign)),
+            StageKind::range(Some(StageKind::Rounding), Some(StageKind::HardAlign)),
             vec![StageKind::Rounding, StageKind::HardAlign]
         );
-        assert!(stages_between(Some(StageKind::ExtractHex), Some(StageKind::Cut)).is_empty());
+        assert!(StageKind::range(Some(StageKind::ExtractHex), Some(StageKind::Cut)).is_empty());
     }
 
     /// A daemon whose only implementation is the cut, with the torus resident.
@@ -418,7 +409,7 @@ mod tests {
         };
         let rest: Vec<i32> = StageKind::ALL[2..]
             .iter()
-            .map(|k| polycube_proto::kind_to_proto(*k) as i32)
+            .map(|k| polycube_convert::kind_to_proto(*k) as i32)
             .collect();
         assert_eq!(done.not_implemented, rest);
         assert!(

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use tonic::Status;
 
+use crate::error::ServerError;
 use crate::trust;
 
 /// The plugin RPCs' policy.
@@ -19,15 +20,11 @@ pub struct PluginPolicy {
 
 impl PluginPolicy {
     /// The policy from the flags: the RPCs need a trusted plugin directory.
-    pub fn new(dir: Option<&Path>, allow_rpc: bool) -> Result<Self, String> {
+    pub fn new(dir: Option<&Path>, allow_rpc: bool) -> Result<Self, ServerError> {
         match (dir, allow_rpc) {
             (None, false) => Ok(PluginPolicy { dir: None }),
-            (None, true) => Err("--allow-plugin-rpc needs --plugin-dir DIR: the directory \
-                                 whose libraries clients may load by file name"
-                .into()),
-            (Some(_), false) => Err("--plugin-dir is only used by the plugin RPCs: give \
-                                      --allow-plugin-rpc too, or load plugins at start with --plugin PATH"
-                .into()),
+            (None, true) => Err(ServerError::PluginRpcWithoutDir),
+            (Some(_), false) => Err(ServerError::PluginDirWithoutRpc),
             (Some(d), true) => Ok(PluginPolicy {
                 dir: Some(trust::trusted_dir(d, "--plugin-dir")?),
             }),
@@ -120,6 +117,7 @@ mod tests {
         assert!(
             PluginPolicy::new(None, true)
                 .unwrap_err()
+                .to_string()
                 .contains("--plugin-dir")
         );
         let dir = dir_with("liba.so");
@@ -127,6 +125,7 @@ mod tests {
             PluginPolicy::new(Some(&dir), false)
                 .err()
                 .unwrap()
+                .to_string()
                 .contains("--allow-plugin-rpc")
         );
         let _ = std::fs::remove_dir_all(&dir);

@@ -6,8 +6,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, RwLock};
 
+use polycube_api::pb;
 use polycube_pipeline::{Origin, Registry, Stage, StageError, StageInfo, StageKind};
-use polycube_proto::pb;
 use tonic::Status;
 
 use crate::status::stage_status;
@@ -52,7 +52,7 @@ impl Plugins {
         let unimplemented = StageKind::ALL
             .into_iter()
             .filter(|k| kind.is_none_or(|kk| kk == *k) && registry.default_name(*k).is_none())
-            .map(|k| polycube_proto::kind_to_proto(k) as i32)
+            .map(|k| polycube_convert::kind_to_proto(k) as i32)
             .collect();
         pb::ListImplementationsResponse {
             implementations,
@@ -133,7 +133,7 @@ fn implementation(registry: &Registry, info: &StageInfo) -> pb::Implementation {
         Origin::Plugin(p) => (false, p.clone()),
     };
     pb::Implementation {
-        stage: polycube_proto::kind_to_proto(info.kind) as i32,
+        stage: polycube_convert::kind_to_proto(info.kind) as i32,
         name: info.name.clone(),
         version: info.version.clone(),
         builtin,

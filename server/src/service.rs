@@ -4,9 +4,9 @@
 use std::pin::Pin;
 use std::sync::Arc;
 
+use polycube_api::pb::polycube_service_server::PolycubeService;
+use polycube_api::pb::{self, stage_event};
 use polycube_pipeline::{Params, StageKind};
-use polycube_proto::pb::polycube_service_server::PolycubeService;
-use polycube_proto::pb::{self, stage_event};
 use tokio::sync::mpsc;
 use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
@@ -43,7 +43,7 @@ impl Service {
         req: pb::StageRequest,
         extra: &[(&str, &str)],
     ) -> Result<Response<pb::StageResult>, Status> {
-        let mut params = polycube_proto::params_from_proto(req.params);
+        let mut params = polycube_convert::params_from_proto(req.params);
         for (k, v) in extra {
             params.0.insert((*k).into(), (*v).into());
         }
@@ -63,7 +63,7 @@ fn stage_of(value: i32, what: &str) -> Result<Option<StageKind>, Status> {
     if value == 0 {
         return Ok(None);
     }
-    polycube_proto::kind_from_proto(value)
+    polycube_convert::kind_from_proto(value)
         .map(Some)
         .ok_or_else(|| Status::invalid_argument(format!("{what}: {value} is not a stage")))
 }
@@ -76,6 +76,14 @@ impl PolycubeService for Service {
     ) -> Result<Response<pb::MeshInfo>, Status> {
         let entry = meshes::upload(&self.daemon, request.into_inner()).await?;
         Ok(Response::new(entry.info()))
+    }
+
+    async fn inspect(
+        &self,
+        request: Request<Streaming<pb::UploadMeshRequest>>,
+    ) -> Result<Response<pb::InspectResponse>, Status> {
+        let report = crate::inspect::inspect(&self.daemon, request.into_inner()).await?;
+        Ok(Response::new(report))
     }
 
     async fn load_mesh(
@@ -199,7 +207,7 @@ impl PolycubeService for Service {
             let call = StageCall {
                 kind: StageKind::Rounding,
                 implementation: req.implementation,
-                params: polycube_proto::params_from_proto(req.params),
+                params: polycube_convert::params_from_proto(req.params),
             };
             let event = run_call(&daemon, &req.mesh_id, call, cancel, Some(sink))
                 .await
@@ -281,7 +289,7 @@ impl PolycubeService for Service {
             choices.push((
                 kind,
                 c.implementation.clone(),
-                polycube_proto::params_from_proto(c.params.clone()),
+                polycube_convert::params_from_proto(c.params.clone()),
             ));
         }
         let (tx, rx) = mpsc::channel(64);

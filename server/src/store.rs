@@ -8,13 +8,13 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 
+use polycube_api::pb;
 use polycube_pipeline::{PipelineState, StageCache, StageKind, check_order};
-use polycube_proto::pb;
 use tonic::Status;
 
 use crate::checkpoint::Checkpoints;
 use crate::ledger::{Ledger, Reservation};
-use crate::limits::{Limits, cache_bytes, state_bytes};
+use crate::limits::{Limits, cache_bytes};
 use crate::names;
 
 /// What one mesh's lock guards.
@@ -36,7 +36,7 @@ impl MeshSlot {
             .filter(|((kind, _), cache)| cache.is_some() && through.is_none_or(|t| *kind <= t))
             .map(|((kind, _), _)| cache_bytes(*kind, tets))
             .sum();
-        state_bytes(state) + caches
+        state.memory_bytes() + caches
     }
 }
 
@@ -107,7 +107,7 @@ impl MeshStore {
                 problems.push(format!("{id}: {}", e.message()));
                 continue;
             }
-            let bytes = state_bytes(&state);
+            let bytes = state.memory_bytes();
             let admitted = self
                 .ledger
                 .reserve(1, bytes, &format!("restoring mesh {id}"))
@@ -138,7 +138,7 @@ impl MeshStore {
         state: PipelineState,
         reservation: Reservation,
     ) -> Result<Arc<MeshEntry>, Status> {
-        let bytes = state_bytes(&state);
+        let bytes = state.memory_bytes();
         let n = self.next_id.fetch_add(1, Ordering::SeqCst);
         let id = format!("{}-{n}", id_stem(&state.mesh.name));
         if let Some(cp) = &self.checkpoints {
@@ -298,23 +298,23 @@ pub fn mesh_info(id: &str, state: &PipelineState) -> pb::MeshInfo {
         tets: m.tet_count() as u64,
         boundary_facets: m.conn().boundary.len() as u64,
         split_tets: mesh.split.split_tets as u64,
-        topology: Some(polycube_proto::topology_summary(&mesh.topology)),
+        topology: Some(polycube_convert::topology_summary(&mesh.topology)),
         warnings: mesh.warnings.clone(),
         history: state
             .history
             .iter()
             .map(|(k, n)| pb::HistoryEntry {
-                stage: polycube_proto::kind_to_proto(*k) as i32,
+                stage: polycube_convert::kind_to_proto(*k) as i32,
                 implementation: n.clone(),
             })
             .collect(),
         runnable: StageKind::ALL
             .into_iter()
             .filter(|k| check_order(state, *k).is_ok())
-            .map(|k| polycube_proto::kind_to_proto(k) as i32)
+            .map(|k| polycube_convert::kind_to_proto(k) as i32)
             .collect(),
         report_json: serde_json::to_string(&state.report).unwrap_or_else(|_| "{}".into()),
-        memory_bytes: state_bytes(state),
+        memory_bytes: state.memory_bytes(),
         surface_triangles: state
             .surface
             .as_ref()

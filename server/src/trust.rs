@@ -6,43 +6,53 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::error::{ServerError, Untrusted};
+
 /// The canonical path of directory `dir` (named by `flag` in messages), or
 /// why it cannot be trusted.
-pub fn trusted_dir(dir: &Path, flag: &str) -> Result<PathBuf, String> {
-    let shown = dir.display();
-    let canonical = std::fs::canonicalize(dir).map_err(|e| format!("{flag} {shown}: {e}"))?;
-    let meta = std::fs::metadata(&canonical).map_err(|e| format!("{flag} {shown}: {e}"))?;
+pub fn trusted_dir(dir: &Path, flag: &'static str) -> Result<PathBuf, ServerError> {
+    let path = || dir.to_path_buf();
+    let io = |source| ServerError::Dir {
+        flag,
+        path: path(),
+        source,
+    };
+    let canonical = std::fs::canonicalize(dir).map_err(io)?;
+    let meta = std::fs::metadata(&canonical).map_err(io)?;
     if !meta.is_dir() {
-        return Err(format!("{flag} {shown} is not a directory"));
+        return Err(ServerError::NotADirectory { flag, path: path() });
     }
-    not_writable_by_others(&meta).map_err(|why| format!("{flag} {shown} {why}"))?;
+    not_writable_by_others(&meta).map_err(|why| ServerError::Untrusted {
+        flag,
+        path: path(),
+        why,
+    })?;
     Ok(canonical)
 }
 
 /// Refuses metadata of a file or directory another user could modify.
 #[cfg(unix)]
-pub fn not_writable_by_others(meta: &std::fs::Metadata) -> Result<(), String> {
+pub fn not_writable_by_others(meta: &std::fs::Metadata) -> Result<(), Untrusted> {
     use std::os::unix::fs::MetadataExt;
     // SAFETY: geteuid has no preconditions and cannot fail.
     let me = unsafe { libc::geteuid() };
     if meta.uid() != me && meta.uid() != 0 {
-        return Err(format!(
-            "belongs to user {}, not to this daemon's user ({me}) or root",
-            meta.uid()
-        ));
+        return Err(Untrusted::Owner {
+            owner: meta.uid(),
+            me,
+        });
     }
     if meta.mode() & 0o022 != 0 {
-        return Err(format!(
-            "is writable by group or others (mode {:o}): chmod go-w it",
-            meta.mode() & 0o777
-        ));
+        return Err(Untrusted::Writable {
+            mode: meta.mode() & 0o777,
+        });
     }
     Ok(())
 }
 
 /// Without Unix permissions there is nothing to check here.
 #[cfg(not(unix))]
-pub fn not_writable_by_others(_: &std::fs::Metadata) -> Result<(), String> {
+pub fn not_writable_by_others(_: &std::fs::Metadata) -> Result<(), Untrusted> {
     Ok(())
 }
 
@@ -63,13 +73,14 @@ mod tests {
             std::fs::canonicalize(&dir).unwrap()
         );
         std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
-        let e = trusted_dir(&dir, "--x").unwrap_err();
+        let e = trusted_dir(&dir, "--x").unwrap_err().to_string();
         assert!(e.contains("--x") && e.contains("chmod go-w"), "{e}");
         let file = dir.join("f");
         std::fs::write(&file, "").unwrap();
         assert!(
             trusted_dir(&file, "--x")
                 .unwrap_err()
+                .to_string()
                 .contains("not a directory")
         );
         assert!(trusted_dir(&dir.join("missing"), "--x").is_err());

@@ -13,8 +13,8 @@ use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use polycube_proto::pb;
-use polycube_proto::pb::polycube_service_client::PolycubeServiceClient;
+use polycube_api::pb;
+use polycube_api::pb::polycube_service_client::PolycubeServiceClient;
 use tonic::metadata::MetadataValue;
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::Channel;
@@ -371,10 +371,7 @@ pub fn stage_request(
 pub fn history(info: &pb::MeshInfo) -> Vec<String> {
     info.history
         .iter()
-        .map(|h| {
-            polycube_proto::kind_from_proto(h.stage)
-                .map_or("?".to_string(), |k| k.name().to_string())
-        })
+        .map(|h| pb::Stage::name_of(h.stage).to_string())
         .collect()
 }
 

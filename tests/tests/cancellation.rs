@@ -3,8 +3,8 @@
 
 use std::time::{Duration, Instant};
 
+use polycube_api::pb;
 use polycube_e2e::*;
-use polycube_proto::pb;
 use tonic::Code;
 
 const TEST_PLUGIN: &str = "polycube-plugin-panicking-test";

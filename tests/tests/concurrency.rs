@@ -4,8 +4,8 @@
 
 use std::time::{Duration, Instant};
 
+use polycube_api::pb;
 use polycube_e2e::*;
-use polycube_proto::pb;
 
 const MODELS: [&str; 3] = ["torus.mesh", "bent_tube.mesh", "cube.mesh"];
 

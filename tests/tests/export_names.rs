@@ -5,9 +5,9 @@
 
 use std::pin::Pin;
 
+use polycube_api::pb;
+use polycube_api::pb::polycube_service_server::{PolycubeService, PolycubeServiceServer};
 use polycube_e2e::*;
-use polycube_proto::pb;
-use polycube_proto::pb::polycube_service_server::{PolycubeService, PolycubeServiceServer};
 use tokio_stream::Stream;
 use tonic::transport::Server;
 use tonic::transport::server::TcpIncoming;

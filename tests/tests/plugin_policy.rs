@@ -5,8 +5,8 @@
 
 use std::time::{Duration, Instant};
 
+use polycube_api::pb;
 use polycube_e2e::*;
-use polycube_proto::pb;
 use tonic::Code;
 
 const PANICKING: &str = "polycube-plugin-panicking-test";

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use polycube_api::pb;
 use polycube_e2e::*;
-use polycube_proto::pb;
 use tonic::Code;
 
 fn text(b: &[u8]) -> String {

@@ -4,8 +4,8 @@
 
 use std::time::Duration;
 
+use polycube_api::pb;
 use polycube_e2e::*;
-use polycube_proto::pb;
 use tonic::Code;
 
 /// Each malformed file of shared/models/messy and a phrase its refusal must contain.
@@ -283,7 +283,7 @@ fn a_stage_out_of_order_says_what_to_run_first() {
                 eprintln!("note: every stage has an implementation; UNIMPLEMENTED is not exercised")
             }
             Some(&stage) => {
-                let kind = polycube_proto::kind_from_proto(stage).unwrap();
+                let kind = pb::Stage::try_from(stage).unwrap();
                 let mut req = pb::RunPipelineRequest {
                     mesh_id: id.clone(),
                     first: stage,

@@ -3,8 +3,8 @@
 
 use std::time::Duration;
 
+use polycube_api::pb;
 use polycube_e2e::*;
-use polycube_proto::pb;
 
 #[test]
 fn kill_9_then_restart_restores_the_meshes() {

@@ -5,9 +5,9 @@
 
 use std::time::{Duration, Instant};
 
+use polycube_api::pb;
+use polycube_api::pb::polycube_service_client::PolycubeServiceClient;
 use polycube_e2e::*;
-use polycube_proto::pb;
-use polycube_proto::pb::polycube_service_client::PolycubeServiceClient;
 
 /// A client whose streams accept only 1 KiB before it must read: the
 /// daemon's sends back up at once when it does not.

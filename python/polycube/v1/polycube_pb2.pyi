@@ -35,6 +35,8 @@ class Artifact(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     ARTIFACT_DOMAIN_PNG: _ClassVar[Artifact]
     ARTIFACT_HEX_PNG: _ClassVar[Artifact]
     ARTIFACT_REPORT_HTML: _ClassVar[Artifact]
+    ARTIFACT_QUALITY_SVG: _ClassVar[Artifact]
+    ARTIFACT_QUALITY_RAW_SVG: _ClassVar[Artifact]
 MESH_FORMAT_UNSPECIFIED: MeshFormat
 MESH_FORMAT_MEDIT: MeshFormat
 MESH_FORMAT_VTK: MeshFormat
@@ -57,6 +59,8 @@ ARTIFACT_INPUT_PNG: Artifact
 ARTIFACT_DOMAIN_PNG: Artifact
 ARTIFACT_HEX_PNG: Artifact
 ARTIFACT_REPORT_HTML: Artifact
+ARTIFACT_QUALITY_SVG: Artifact
+ARTIFACT_QUALITY_RAW_SVG: Artifact
 
 class UploadHeader(_message.Message):
     __slots__ = ("name", "format", "total_bytes")
@@ -75,6 +79,12 @@ class UploadMeshRequest(_message.Message):
     header: UploadHeader
     chunk: bytes
     def __init__(self, header: _Optional[_Union[UploadHeader, _Mapping]] = ..., chunk: _Optional[bytes] = ...) -> None: ...
+
+class InspectResponse(_message.Message):
+    __slots__ = ("report_json",)
+    REPORT_JSON_FIELD_NUMBER: _ClassVar[int]
+    report_json: str
+    def __init__(self, report_json: _Optional[str] = ...) -> None: ...
 
 class LoadMeshRequest(_message.Message):
     __slots__ = ("path", "format", "name")
@@ -249,14 +259,16 @@ class PipelineDone(_message.Message):
     def __init__(self, mesh_id: _Optional[str] = ..., report_json: _Optional[str] = ..., not_implemented: _Optional[_Iterable[_Union[_state_pb2.Stage, str]]] = ..., message: _Optional[str] = ..., verdict: _Optional[_Union[Verdict, _Mapping]] = ...) -> None: ...
 
 class Verdict(_message.Message):
-    __slots__ = ("valid", "reasons", "labels")
+    __slots__ = ("valid", "reasons", "labels", "line")
     VALID_FIELD_NUMBER: _ClassVar[int]
     REASONS_FIELD_NUMBER: _ClassVar[int]
     LABELS_FIELD_NUMBER: _ClassVar[int]
+    LINE_FIELD_NUMBER: _ClassVar[int]
     valid: bool
     reasons: _containers.RepeatedScalarFieldContainer[str]
     labels: str
-    def __init__(self, valid: _Optional[bool] = ..., reasons: _Optional[_Iterable[str]] = ..., labels: _Optional[str] = ...) -> None: ...
+    line: str
+    def __init__(self, valid: _Optional[bool] = ..., reasons: _Optional[_Iterable[str]] = ..., labels: _Optional[str] = ..., line: _Optional[str] = ...) -> None: ...
 
 class PipelineEvent(_message.Message):
     __slots__ = ("started", "progress", "stage_done", "done")

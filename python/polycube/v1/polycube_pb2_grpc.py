@@ -40,6 +40,11 @@ class PolycubeServiceStub:
                 request_serializer=polycube_dot_v1_dot_polycube__pb2.UploadMeshRequest.SerializeToString,
                 response_deserializer=polycube_dot_v1_dot_polycube__pb2.MeshInfo.FromString,
                 _registered_method=True)
+        self.Inspect = channel.stream_unary(
+                '/polycube.v1.PolycubeService/Inspect',
+                request_serializer=polycube_dot_v1_dot_polycube__pb2.UploadMeshRequest.SerializeToString,
+                response_deserializer=polycube_dot_v1_dot_polycube__pb2.InspectResponse.FromString,
+                _registered_method=True)
         self.LoadMesh = channel.unary_unary(
                 '/polycube.v1.PolycubeService/LoadMesh',
                 request_serializer=polycube_dot_v1_dot_polycube__pb2.LoadMeshRequest.SerializeToString,
@@ -143,6 +148,17 @@ class PolycubeServiceServicer:
 
     def UploadMesh(self, request_iterator, context):
         """Loads a mesh streamed in chunks: a header first, then the file's bytes.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def Inspect(self, request_iterator, context):
+        """What the pipeline sees in a mesh file, which is uploaded as for
+        UploadMesh but not kept: counts, the split of Sec. 3, components,
+        boundary surfaces with their genus, the genus of the solid and the cut
+        (for a surface: what its validation finds). A bad file is
+        INVALID_ARGUMENT with the reader's message, as for UploadMesh.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
@@ -300,6 +316,11 @@ def add_PolycubeServiceServicer_to_server(servicer, server):
                     request_deserializer=polycube_dot_v1_dot_polycube__pb2.UploadMeshRequest.FromString,
                     response_serializer=polycube_dot_v1_dot_polycube__pb2.MeshInfo.SerializeToString,
             ),
+            'Inspect': grpc.stream_unary_rpc_method_handler(
+                    servicer.Inspect,
+                    request_deserializer=polycube_dot_v1_dot_polycube__pb2.UploadMeshRequest.FromString,
+                    response_serializer=polycube_dot_v1_dot_polycube__pb2.InspectResponse.SerializeToString,
+            ),
             'LoadMesh': grpc.unary_unary_rpc_method_handler(
                     servicer.LoadMesh,
                     request_deserializer=polycube_dot_v1_dot_polycube__pb2.LoadMeshRequest.FromString,
@@ -424,6 +445,33 @@ class PolycubeService:
             '/polycube.v1.PolycubeService/UploadMesh',
             polycube_dot_v1_dot_polycube__pb2.UploadMeshRequest.SerializeToString,
             polycube_dot_v1_dot_polycube__pb2.MeshInfo.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def Inspect(request_iterator,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.stream_unary(
+            request_iterator,
+            target,
+            '/polycube.v1.PolycubeService/Inspect',
+            polycube_dot_v1_dot_polycube__pb2.UploadMeshRequest.SerializeToString,
+            polycube_dot_v1_dot_polycube__pb2.InspectResponse.FromString,
             options,
             channel_credentials,
             insecure,
