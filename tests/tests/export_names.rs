@@ -53,6 +53,12 @@ impl PolycubeService for Fake {
     ) -> Result<Response<pb::MeshInfo>, Status> {
         nope()
     }
+    async fn inspect(
+        &self,
+        _: Request<Streaming<pb::UploadMeshRequest>>,
+    ) -> Result<Response<pb::InspectResponse>, Status> {
+        nope()
+    }
     async fn load_mesh(
         &self,
         _: Request<pb::LoadMeshRequest>,
