@@ -327,6 +327,14 @@ pub async fn upload_chunks(
     path: &Path,
     chunk: usize,
 ) -> Result<pb::MeshInfo, Status> {
+    c.upload_mesh(tokio_stream::iter(upload_messages(path, chunk)))
+        .await
+        .map(|r| r.into_inner())
+}
+
+/// The messages of an upload (UploadMesh, Inspect) of the file at `path`:
+/// its header, then chunks of `chunk` bytes.
+pub fn upload_messages(path: &Path, chunk: usize) -> Vec<pb::UploadMeshRequest> {
     let bytes = std::fs::read(path).expect("model readable");
     let name = path.file_name().unwrap().to_string_lossy().into_owned();
     let mut msgs = vec![pb::UploadMeshRequest {
@@ -339,9 +347,7 @@ pub async fn upload_chunks(
     msgs.extend(bytes.chunks(chunk).map(|c| pb::UploadMeshRequest {
         part: Some(pb::upload_mesh_request::Part::Chunk(c.to_vec())),
     }));
-    c.upload_mesh(tokio_stream::iter(msgs))
-        .await
-        .map(|r| r.into_inner())
+    msgs
 }
 
 /// Uploads a file in 64 KiB chunks.

@@ -14,19 +14,7 @@ fn text(b: &[u8]) -> String {
 
 /// The upload messages of the file at `path`.
 fn messages(path: &std::path::Path) -> Vec<pb::UploadMeshRequest> {
-    let bytes = std::fs::read(path).expect("model readable");
-    let name = path.file_name().unwrap().to_string_lossy().into_owned();
-    let mut msgs = vec![pb::UploadMeshRequest {
-        part: Some(pb::upload_mesh_request::Part::Header(pb::UploadHeader {
-            name,
-            format: 0,
-            total_bytes: bytes.len() as u64,
-        })),
-    }];
-    msgs.extend(bytes.chunks(64 << 10).map(|c| pb::UploadMeshRequest {
-        part: Some(pb::upload_mesh_request::Part::Chunk(c.to_vec())),
-    }));
-    msgs
+    upload_messages(path, 64 << 10)
 }
 
 #[test]
