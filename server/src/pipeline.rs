@@ -272,10 +272,10 @@ pub async fn run_pipeline(
         ended = next;
         verdict = next_verdict;
     }
-    if let (Ended::Completed | Ended::Unusable(..), Some(v)) = (&ended, &verdict) {
-        if let Err(s) = call.record(v, refinements) {
-            ended = Ended::Failed(s);
-        }
+    if let (Ended::Completed | Ended::Unusable(..), Some(v)) = (&ended, &verdict)
+        && let Err(s) = call.record(v, refinements)
+    {
+        ended = Ended::Failed(s);
     }
     let last = match ended {
         Ended::Gone => None,
