@@ -54,6 +54,61 @@ struct ConnArgs {
 }
 
 /// Which implementation and parameters a stage command uses.
+/// The hex size, for `run` and `pipeline`: sugar for the quantize
+/// parameters `hexes` and `edge_length`.
+#[derive(Args, Clone, Default)]
+struct SizeArgs {
+    /// Target hex count (quantize.hexes); the pipeline then does not refine.
+    #[arg(long, conflicts_with = "size")]
+    hexes: Option<u64>,
+    /// Target hex edge length in model units (quantize.edge_length).
+    #[arg(long)]
+    size: Option<f64>,
+}
+
+impl SizeArgs {
+    /// `params` with the size as `quantize.*` parameters; a size given both
+    /// ways, or not positive, is a usage error.
+    fn into_params(self, mut params: Vec<String>) -> Result<Vec<String>, Failure> {
+        let given = |key: &str| {
+            params
+                .iter()
+                .any(|p| p.starts_with(&format!("quantize.{key}=")))
+        };
+        let twice = |flag: &str| {
+            Failure::new(
+                USAGE,
+                format!(
+                    "--{flag} and --param quantize.hexes/edge_length/scale both give the hex size: give one"
+                ),
+            )
+        };
+        let any_size = given("hexes") || given("edge_length") || given("scale");
+        if let Some(n) = self.hexes {
+            if any_size {
+                return Err(twice("hexes"));
+            }
+            if n == 0 {
+                return Err(Failure::new(USAGE, "--hexes must be at least 1"));
+            }
+            params.push(format!("quantize.hexes={n}"));
+        }
+        if let Some(h) = self.size {
+            if any_size {
+                return Err(twice("size"));
+            }
+            if !(h.is_finite() && h > 0.0) {
+                return Err(Failure::new(
+                    USAGE,
+                    format!("--size {h}: the hex edge length must be a positive number"),
+                ));
+            }
+            params.push(format!("quantize.edge_length={h}"));
+        }
+        Ok(params)
+    }
+}
+
 #[derive(Args)]
 struct StageArgs {
     /// The resident mesh.
@@ -141,6 +196,8 @@ enum Command {
         /// STAGE.KEY=VALUE (repeatable).
         #[arg(long = "param")]
         params: Vec<String>,
+        #[command(flatten)]
+        size: SizeArgs,
         /// First stage to run (default cut).
         #[arg(long)]
         first: Option<String>,
@@ -176,6 +233,8 @@ enum Command {
         /// Formats of the hex mesh (repeatable): medit, vtk, vtu, msh, msh-binary, inp; default medit and vtk.
         #[arg(long = "format")]
         formats: Vec<String>,
+        #[command(flatten)]
+        size: SizeArgs,
     },
 }
 
@@ -278,12 +337,13 @@ async fn dispatch(cli: Cli) -> anyhow::Result<()> {
             ref plugins,
             keep,
             ref formats,
+            ref size,
         } => {
             let args = run::RunArgs {
                 model: model.clone(),
                 out: out.clone(),
                 uses: uses.clone(),
-                params: params.clone(),
+                params: size.clone().into_params(params.clone())?,
                 plugins: plugins.clone(),
                 keep,
                 formats: formats.clone(),
@@ -382,9 +442,11 @@ async fn mesh_command(conn: &ConnArgs, command: Command) -> anyhow::Result<()> {
             mesh_id,
             uses,
             params,
+            size,
             first,
             last,
         } => {
+            let params = size.into_params(params)?;
             let stage_value = |s: Option<String>| -> anyhow::Result<i32> {
                 s.map(|s| stages::stage(&s).map(|k| k as i32))
                     .transpose()

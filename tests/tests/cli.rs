@@ -402,3 +402,42 @@ fn exit_codes_distinguish_usage_connection_input_and_internal_errors() {
         );
     }
 }
+
+#[test]
+fn run_takes_the_hex_size_as_a_count_or_an_edge_length_and_reports_the_edges() {
+    let bent = model("bent_tube.mesh").expect("bent_tube is in the repository");
+    let coarse = TempDir::new("run-hexes");
+    let (_, few) = run_model(&bent, &coarse, &["--hexes", "500"]);
+    let final_ = &few["improve_hex"]["final"];
+    let hexes = final_["hexes"].as_f64().unwrap();
+    // The count is a target through the polycube's volume, met within a
+    // factor the rounding of each side to whole units allows.
+    assert!((250.0..=1000.0).contains(&hexes), "500 asked, {hexes} made");
+    assert_eq!(few["quantization"]["scale_from"], "hexes", "{few}");
+    let edges = &final_["edge_length"];
+    let (min, mean) = (edges["min"].as_f64().unwrap(), edges["mean"].as_f64().unwrap());
+    assert!(0.0 < min && min <= mean, "{edges}");
+
+    // An edge length half the coarse one's gives about eight times the hexes.
+    let fine = TempDir::new("run-size");
+    let half = format!("{}", mean / 2.0);
+    let (_, many) = run_model(&bent, &fine, &["--size", &half]);
+    assert_eq!(many["quantization"]["scale_from"], "edge_length", "{many}");
+    let ratio = many["improve_hex"]["final"]["hexes"].as_f64().unwrap() / hexes;
+    assert!((4.0..=16.0).contains(&ratio), "half the edge gave {ratio} times the hexes");
+
+    let dir = coarse.0.display().to_string();
+    let model = bent.display().to_string();
+    for bad in [
+        vec!["--hexes", "0"],
+        vec!["--size", "-1"],
+        vec!["--size", "nan"],
+        vec!["--hexes", "100", "--size", "0.1"],
+        vec!["--hexes", "100", "--param", "quantize.scale=0.1"],
+    ] {
+        let mut args = vec!["run", model.as_str(), "--out", dir.as_str()];
+        args.extend_from_slice(&bad);
+        let o = cli(&args, &[]);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", text(&o.stderr));
+    }
+}

@@ -147,6 +147,8 @@ pub struct QualityReport {
     pub shape: Summary,
     /// Distribution of stretch.
     pub stretch: Summary,
+    /// Distribution of the length of every edge (each edge once), model units.
+    pub edge_length: Summary,
     /// The boundary and its checks.
     pub boundary: HexBoundary,
     /// Euler characteristic of the input boundary, to compare with the hex boundary's.
@@ -192,6 +194,7 @@ impl QualityReport {
             "scaled_jacobian": self.scaled_jacobian.to_json(),
             "shape": self.shape.to_json(),
             "stretch": self.stretch.to_json(),
+            "edge_length": self.edge_length.to_json(),
             "boundary": {
                 "quads": b.quads.len(),
                 "max_face_sharing": b.max_face_sharing,
@@ -215,6 +218,36 @@ pub fn quad_triangles(hex: &HexMesh, quads: &[[usize; 4]]) -> Vec<Triangle> {
         .iter()
         .flat_map(|q| [[p(q[0]), p(q[1]), p(q[2])], [p(q[0]), p(q[2]), p(q[3])]])
         .collect()
+}
+
+/// The length of every edge of `hex`, each edge once (in the order first met).
+pub fn edge_lengths(hex: &HexMesh) -> Vec<f64> {
+    // Corner pairs of the 12 edges in Medit / VTK order.
+    const EDGES: [[usize; 2]; 12] = [
+        [0, 1],
+        [1, 2],
+        [2, 3],
+        [3, 0],
+        [4, 5],
+        [5, 6],
+        [6, 7],
+        [7, 4],
+        [0, 4],
+        [1, 5],
+        [2, 6],
+        [3, 7],
+    ];
+    let mut seen = std::collections::HashSet::new();
+    let mut lengths = Vec::new();
+    for h in &hex.hexes {
+        for [a, b] in EDGES {
+            let (u, v) = (h[a].min(h[b]), h[a].max(h[b]));
+            if seen.insert((u, v)) {
+                lengths.push((hex.positions[u] - hex.positions[v]).norm());
+            }
+        }
+    }
+    lengths
 }
 
 /// Measures `hex` against the tet mesh it was extracted from.
@@ -250,6 +283,7 @@ pub fn quality_report(hex: &HexMesh, input: &TetMesh) -> QualityReport {
         scaled_jacobian: Summary::of(&quality.scaled_jacobian),
         shape: Summary::of(&quality.shape),
         stretch: Summary::of(&quality.stretch),
+        edge_length: Summary::of(&edge_lengths(hex)),
         quality,
         boundary,
         input_euler_characteristic,

@@ -138,6 +138,7 @@ pub fn figures(q: &QualityReport) -> Value {
         "nonpositive_scaled_jacobian": finite(q.scaled_jacobian.nonpositive_fraction),
         "shape": short(&q.shape),
         "stretch": short(&q.stretch),
+        "edge_length": {"min": finite(q.edge_length.min), "mean": finite(q.edge_length.mean), "max": finite(q.edge_length.max)},
         "hausdorff_rel": finite(q.hausdorff_relative()),
         "volume_ratio": finite(q.volume_ratio()),
         "closed_manifold": q.boundary.closed_manifold(),
