@@ -91,7 +91,7 @@ fn main() {
                 .output()
                 .expect("the bench runs itself");
             let text = String::from_utf8_lossy(&out.stdout);
-            let (tets, measures) = parse(&text);
+            let (tets, measures, notes) = parse(&text);
             if !out.status.success() || tets == 0 {
                 println!(
                     "{name} at {target} tets: the child failed ({}): {}",
@@ -104,6 +104,9 @@ fn main() {
                 continue;
             }
             print_size(name, target, tets, &measures);
+            for note in notes {
+                println!("{note}");
+            }
             rows.push((tets, measures));
         }
         print_slopes(name, &rows);
@@ -244,14 +247,16 @@ fn peak_mib() -> f64 {
         .map_or(f64::NAN, |kib| kib / 1024.0)
 }
 
-fn parse(text: &str) -> (usize, Vec<Measure>) {
+/// The child's tet count, measures, and the lines to print after them.
+fn parse(text: &str) -> (usize, Vec<Measure>, Vec<String>) {
     let mut tets = 0;
     let mut measures = Vec::new();
+    let mut notes = Vec::new();
     for line in text.lines() {
         let w: Vec<&str> = line.split_whitespace().collect();
         match w.as_slice() {
             ["tets", n] => tets = n.parse().unwrap_or(0),
-            ["tetgen_tets", n] => println!("    TetGen: {n} tets"),
+            ["tetgen_tets", n] => notes.push(format!("    TetGen made {n} tets")),
             ["stage", name, s, t, m] => measures.push(Measure {
                 stage: name.to_string(),
                 seconds: s.parse().unwrap_or(f64::NAN),
@@ -259,12 +264,12 @@ fn parse(text: &str) -> (usize, Vec<Measure>) {
                 peak_mib: m.parse().unwrap_or(f64::NAN),
             }),
             _ if line.starts_with("failed ") || line.starts_with("result ") => {
-                println!("    {line}")
+                notes.push(format!("    {line}"))
             }
             _ => {}
         }
     }
-    (tets, measures)
+    (tets, measures, notes)
 }
 
 fn print_size(name: &str, target: usize, tets: usize, measures: &[Measure]) {
