@@ -78,6 +78,15 @@ def _stage(name: str) -> int:
     return value
 
 
+def _upload(path: Union[str, pathlib.Path], name: Optional[str]) -> Iterator["pb.UploadMeshRequest"]:
+    """The upload stream of a file: its header, then chunks."""
+    path = pathlib.Path(path)
+    data = path.read_bytes()
+    yield pb.UploadMeshRequest(header=pb.UploadHeader(name=name or path.name, total_bytes=len(data)))
+    for i in range(0, len(data), CHUNK):
+        yield pb.UploadMeshRequest(chunk=data[i : i + CHUNK])
+
+
 class Mesh:
     """A mesh resident on the daemon."""
 
@@ -189,19 +198,21 @@ class Client:
 
     def load(self, path: Union[str, pathlib.Path], name: Optional[str] = None) -> Mesh:
         """Uploads a mesh or surface file and returns it resident."""
-        path = pathlib.Path(path)
-        data = path.read_bytes()
-
-        def parts() -> Iterator["pb.UploadMeshRequest"]:
-            yield pb.UploadMeshRequest(header=pb.UploadHeader(name=name or path.name, total_bytes=len(data)))
-            for i in range(0, len(data), CHUNK):
-                yield pb.UploadMeshRequest(chunk=data[i : i + CHUNK])
-
         try:
-            info = self._stub.UploadMesh(parts(), metadata=self._metadata)
+            info = self._stub.UploadMesh(_upload(path, name), metadata=self._metadata)
         except grpc.RpcError as e:
             raise _error(e) from None
         return Mesh(self, info)
+
+    def inspect(self, path: Union[str, pathlib.Path]) -> Dict[str, object]:
+        """What the pipeline sees in a file (counts, genus, boundary surfaces,
+        the cut), as `polycube info FILE --json` prints it; nothing stays
+        resident (Inspect)."""
+        try:
+            r = self._stub.Inspect(_upload(path, None), metadata=self._metadata)
+        except grpc.RpcError as e:
+            raise _error(e) from None
+        return json.loads(r.report_json or "{}")
 
     def load_plugin(self, file_name: str) -> List[str]:
         """Loads the plugin library `file_name` from the daemon's --plugin-dir

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """The packaged client (`pip install ./python`, module polycube_client)
-runs a surface end to end: upload an STL, run the pipeline with the
+runs a surface end to end: inspect an STL, upload it, run the pipeline with the
 daemon's tetrahedralize plugin, export the hex mesh as Gmsh and Abaqus.
 
     python3 client_package.py URL TOKEN MODEL OUT_DIR
@@ -18,6 +18,7 @@ from polycube_client import Client, PolycubeError
 def main():
     url, token, model, out = sys.argv[1], sys.argv[2], sys.argv[3], pathlib.Path(sys.argv[4])
     with Client(url, token) as client:
+        inspected = client.inspect(model)
         mesh = client.load(model).run(params={"quantize": {"hexes": "300"}})
         written = [
             str(mesh.export("hex", out / "hex.msh")),
@@ -31,6 +32,7 @@ def main():
             refused = e.code
         summary = {
             "surface": mesh.is_surface,
+            "inspected": inspected["model"],
             "tetrahedralize": mesh.report["tetrahedralize"],
             "hexes": mesh.report["improve_hex"]["final"]["hexes"],
             "verdict": mesh.verdict,

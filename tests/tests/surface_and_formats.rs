@@ -157,6 +157,7 @@ fn the_python_package_runs_a_surface_through_the_api() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(summary["surface"], true);
+    assert_eq!(summary["inspected"]["input"], "surface", "{summary}");
     assert_eq!(summary["tetrahedralize"]["implementation"], "tetgen");
     assert!(summary["hexes"].as_u64().unwrap() > 50, "{summary}");
     assert_eq!(summary["inp_upload"], "INVALID_ARGUMENT", "{summary}");
