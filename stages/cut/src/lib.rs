@@ -13,7 +13,8 @@ use std::sync::Arc;
 
 use polycube_mesh::TetMesh;
 use polycube_pipeline::{
-    Cut, Origin, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
+    Cut, Origin, ParamSpec, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
+    StageKind, check_params,
 };
 
 pub use chart::{ChartSurface, chart_boundary_surfaces, cut_open_chart};
@@ -84,12 +85,18 @@ impl Stage for SpanningTreeCut {
         }
     }
 
+    /// None: the cut is determined by the mesh.
+    fn parameters(&self) -> Option<&'static [ParamSpec]> {
+        Some(&[])
+    }
+
     fn run(
         &self,
         state: &PipelineState,
-        _params: &Params,
+        params: &Params,
         ctx: &mut RunContext,
     ) -> Result<PipelineState, StageError> {
+        check_params(self, params)?;
         let mesh = state.mesh.mesh();
         ctx.progress(Some(0.0), "cutting into one simply-connected chart");
         let cut = compute_cut(mesh)?;

@@ -85,13 +85,8 @@ pub fn clean_up(
         .boundary
         .iter()
         .map(|b| {
-            b.vertices.map(|v| {
-                let k = mesh.tets()[b.tet]
-                    .iter()
-                    .position(|&x| x == v)
-                    .expect("vertex of its tet");
-                cut.chart.tet_vertices[b.tet][k]
-            })
+            b.vertices
+                .map(|v| cut.chart.corner(mesh.tets(), b.tet, v))
         })
         .collect();
     let mut normals = Vec::with_capacity(corners.len());

@@ -37,25 +37,19 @@ pub fn domain_mesh(state: &PipelineState) -> Result<DomainMesh, StageError> {
     let mesh = state.mesh.mesh();
     let conn = mesh.conn();
     let (Some(cut), Some(map)) = (state.cut.as_ref(), state.map.as_ref()) else {
-        return Err(StageError::Precondition(
-            "the polycube domain needs a cut and a map: run the stages up to HardAlign".into(),
+        return Err(StageError::precondition(
+            "the polycube domain needs a cut and a map: run the stages up to HardAlign",
         ));
     };
     let chart = &cut.chart;
     if map.len() != chart.vertex_count() {
-        return Err(StageError::Precondition(format!(
+        return Err(StageError::precondition(format!(
             "the map has {} positions for {} chart vertices",
             map.len(),
             chart.vertex_count()
         )));
     }
-    let corner = |t: usize, v: usize| {
-        let k = mesh.tets()[t]
-            .iter()
-            .position(|&x| x == v)
-            .expect("vertex of its tet");
-        chart.tet_vertices[t][k]
-    };
+    let corner = |t: usize, v: usize| chart.corner(mesh.tets(), t, v);
     let mut facets = Vec::new();
     let mut facet_labels = Vec::new();
     for (b, facet) in conn.boundary.iter().enumerate() {

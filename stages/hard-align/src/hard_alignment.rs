@@ -128,10 +128,6 @@ pub struct AlignmentInput<'a> {
     pub graph: &'a BoundaryGraph,
 }
 
-fn local_index(tet: &[usize; 4], v: usize) -> usize {
-    tet.iter().position(|&x| x == v).expect("vertex of its tet")
-}
-
 impl AlignmentSystem {
     /// Eliminates the constraints, assembles the reduced energy and factors it.
     pub fn build(input: &AlignmentInput) -> Result<Self, StageError> {
@@ -152,7 +148,7 @@ impl AlignmentSystem {
             || labels.len() != conn.boundary.len()
             || quaternions.len() != mesh.tet_count()
         {
-            return Err(StageError::Precondition(format!(
+            return Err(StageError::precondition(format!(
                 "stage II needs a map per chart vertex ({} for {nc}), a label per boundary facet ({} for {}) and a quaternion per tet ({} for {})",
                 map.len(),
                 labels.len(),
@@ -162,7 +158,7 @@ impl AlignmentSystem {
             )));
         }
         if rotations.len() != cut.patch_count {
-            return Err(StageError::Precondition(format!(
+            return Err(StageError::precondition(format!(
                 "{} transitions for {} cut patches",
                 rotations.len(),
                 cut.patch_count
@@ -176,8 +172,8 @@ impl AlignmentSystem {
             let [a, b] = cut.sides[i];
             let p = cut.patch_of[i];
             for v in conn.facets[f] {
-                let ca = chart.tet_vertices[a][local_index(&mesh.tets()[a], v)];
-                let cb = chart.tet_vertices[b][local_index(&mesh.tets()[b], v)];
+                let ca = chart.corner(mesh.tets(), a, v);
+                let cb = chart.corner(mesh.tets(), b, v);
                 for k in 0..3 {
                     let image = rotations[p].apply(Axis::along(k, true));
                     let d = image.dimension();
@@ -191,7 +187,7 @@ impl AlignmentSystem {
             }
         }
         let chart_vertex =
-            |t: usize, v: usize| chart.tet_vertices[t][local_index(&mesh.tets()[t], v)];
+            |t: usize, v: usize| chart.corner(mesh.tets(), t, v);
         for (b, facet) in conn.boundary.iter().enumerate() {
             let d = labels[b].dimension();
             let c = facet.vertices.map(|v| chart_vertex(facet.tet, v));
@@ -461,7 +457,7 @@ impl AlignmentSystem {
         let mut seen = std::collections::HashSet::new();
         for &(j, v) in fixed {
             if j >= self.variables.len() || !v.is_finite() || !seen.insert(j) {
-                return Err(StageError::InvalidParameter(format!(
+                return Err(StageError::invalid_parameter(format!(
                     "cannot fix reduced variable {j} to {v}: there are {} variables, each fixed once to a finite value",
                     self.variables.len()
                 )));

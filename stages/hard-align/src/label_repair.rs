@@ -97,13 +97,7 @@ impl<'a> Surface<'a> {
         let mut areas = Vec::with_capacity(conn.boundary.len());
         let mut facets_at = vec![Vec::new(); mesh.vertex_count()];
         for (b, f) in conn.boundary.iter().enumerate() {
-            let c = f.vertices.map(|v| {
-                let k = mesh.tets()[f.tet]
-                    .iter()
-                    .position(|&x| x == v)
-                    .expect("vertex of its tet");
-                cut.chart.tet_vertices[f.tet][k]
-            });
+            let c = f.vertices.map(|v| cut.chart.corner(mesh.tets(), f.tet, v));
             let n = (map[c[1]] - map[c[0]]).cross(&(map[c[2]] - map[c[0]]));
             areas.push(0.5 * n.norm());
             normals.push(if n.norm() > 0.0 { n.normalize() } else { n });

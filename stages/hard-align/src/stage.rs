@@ -5,8 +5,8 @@ use std::time::Instant;
 
 use polycube_mesh::Vec3;
 use polycube_pipeline::{
-    Axis, Origin, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
-    Transition,
+    Axis, Origin, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError,
+    StageInfo, StageKind, Transition, check_params,
 };
 
 use crate::cleanup::{CleanupReport, clean_up};
@@ -195,28 +195,21 @@ pub struct Stage2Input<'a> {
 pub fn stage2_input(
     state: &PipelineState,
 ) -> Result<(Vec<Axis>, &[[f64; 4]], &[Vec3]), StageError> {
-    let need = |what: &str| {
-        StageError::Precondition(format!(
-            "stage hard_align needs {what}: run the stages before it"
-        ))
-    };
-    state.cut.as_deref().ok_or_else(|| need("a cut"))?;
-    let quaternions = state
-        .quaternions
-        .as_deref()
-        .ok_or_else(|| need("a rotation field"))?;
-    let map = state.map.as_deref().ok_or_else(|| need("a stage I map"))?;
-    let raw = state.labels.as_deref().ok_or_else(|| need("labels"))?;
+    let stage = StageKind::HardAlign;
+    state.require_cut(stage)?;
+    let quaternions = state.require_quaternions(stage)?;
+    let map = state.require_map(stage, "a stage I map")?;
+    let raw = state.require_labels(stage)?;
     let mut labels = Vec::with_capacity(raw.len());
     for (b, l) in raw.iter().enumerate() {
         labels.push(l.ok_or_else(|| {
-            StageError::Precondition(format!(
+            StageError::precondition(format!(
                 "boundary facet {b} has no label: run RunRounding to completion"
             ))
         })?);
     }
     if labels.len() != state.boundary_facet_count() {
-        return Err(StageError::Precondition(format!(
+        return Err(StageError::precondition(format!(
             "{} labels for {} boundary facets",
             labels.len(),
             state.boundary_facet_count()
@@ -246,7 +239,7 @@ pub fn align(
 ) -> Result<HardAlignResult, StageError> {
     let mesh = state.mesh.mesh();
     let cut = state.cut.as_deref().ok_or_else(|| {
-        StageError::Precondition("stage hard_align needs a cut: run Cut first".into())
+        StageError::precondition("stage hard_align needs a cut: run Cut first")
     })?;
     let (quaternions, map) = (input.quaternions, input.map);
     let mut labels = input.labels.to_vec();
@@ -371,6 +364,15 @@ pub fn align(
 /// Poisson map. Parameters: `cleanup` (`true` | `false`, default `true`).
 pub struct GregsonPoisson;
 
+/// The parameters of [`GregsonPoisson`].
+pub const PARAMETERS: [ParamSpec; 5] = [
+    ParamSpec::new("cleanup", ParamType::Bool, "true", "clean up the stage I labels (Gregson et al.)"),
+    ParamSpec::new("repair_labels", ParamType::Bool, "true", "repair labels that break the polycube conditions"),
+    ParamSpec::new("resolve_field", ParamType::Bool, "true", "re-solve the field for the cleaned labels"),
+    ParamSpec::new("trial_repair", ParamType::Bool, "true", "try the injectivity repair on the stage II map"),
+    ParamSpec::new("fallback", ParamType::Choice(&["extrinsic", "none"]), "extrinsic", "labels to fall back on when stage II's are not realizable"),
+];
+
 impl Stage for GregsonPoisson {
     fn info(&self) -> StageInfo {
         StageInfo {
@@ -381,26 +383,17 @@ impl Stage for GregsonPoisson {
         }
     }
 
+    fn parameters(&self) -> Option<&'static [ParamSpec]> {
+        Some(&PARAMETERS)
+    }
+
     fn run(
         &self,
         state: &PipelineState,
         params: &Params,
         ctx: &mut RunContext,
     ) -> Result<PipelineState, StageError> {
-        if let Some(unknown) = params.0.keys().find(|k| {
-            ![
-                "cleanup",
-                "repair_labels",
-                "resolve_field",
-                "trial_repair",
-                "fallback",
-            ]
-            .contains(&k.as_str())
-        }) {
-            return Err(StageError::InvalidParameter(format!(
-                "stage hard_align (gregson-poisson) has no parameter {unknown:?}; it takes cleanup, repair_labels, resolve_field and trial_repair (true|false) and fallback (extrinsic|none)"
-            )));
-        }
+        check_params(self, params)?;
         let options = HardAlignOptions {
             cleanup: params.bool("cleanup", true)?,
             repair_labels: params.bool("repair_labels", true)?,
@@ -409,7 +402,7 @@ impl Stage for GregsonPoisson {
                 None | Some("extrinsic") => true,
                 Some("none") => false,
                 Some(other) => {
-                    return Err(StageError::InvalidParameter(format!(
+                    return Err(StageError::invalid_parameter(format!(
                         "stage hard_align: fallback = {other:?}; it takes extrinsic or none"
                     )));
                 }

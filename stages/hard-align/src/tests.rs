@@ -370,7 +370,7 @@ fn the_stage_writes_map_transitions_and_report_and_refuses_bad_parameters() {
     ));
     let unknown = Params::from_pairs([("omega", "3")]);
     assert!(
-        matches!(run_stage(&stage, &state, &unknown, &mut ctx), Err(StageError::InvalidParameter(m)) if m.contains("omega"))
+        matches!(run_stage(&stage, &state, &unknown, &mut ctx), Err(StageError::InvalidParameter(m)) if m.to_string().contains("omega"))
     );
     let next = run_stage(&stage, &state, &Params::default(), &mut ctx).expect("stage II");
     assert_eq!(next.map_stage, Some(StageKind::HardAlign));

@@ -85,7 +85,7 @@ pub fn round_transitions(
     quaternions: &[[f64; 4]],
 ) -> Result<RoundedTransitions, StageError> {
     if quaternions.len() != mesh.tet_count() {
-        return Err(StageError::Precondition(format!(
+        return Err(StageError::precondition(format!(
             "the rotation field has {} quaternions for {} tets",
             quaternions.len(),
             mesh.tet_count()

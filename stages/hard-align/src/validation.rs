@@ -31,10 +31,6 @@ impl Violations {
     }
 }
 
-fn local_index(tet: &[usize; 4], v: usize) -> usize {
-    tet.iter().position(|&x| x == v).expect("vertex of its tet")
-}
-
 /// Measures how far `map` and `transitions` are from satisfying eq. 7-9.
 pub fn violations(
     mesh: &TetMesh,
@@ -61,7 +57,7 @@ pub fn violations(
         let d = labels[b].dimension();
         let c = facet
             .vertices
-            .map(|v| chart.tet_vertices[facet.tet][local_index(&mesh.tets()[facet.tet], v)]);
+            .map(|v| chart.corner(mesh.tets(), facet.tet, v));
         for k in 1..3 {
             out.plane = out.plane.max((map[c[k]][d] - map[c[0]][d]).abs());
         }
@@ -76,8 +72,8 @@ pub fn violations(
         let t = &transitions[cut.patch_of[i]];
         let r = t.rotation.matrix();
         for v in conn.facets[f] {
-            let ca = chart.tet_vertices[a][local_index(&mesh.tets()[a], v)];
-            let cb = chart.tet_vertices[b][local_index(&mesh.tets()[b], v)];
+            let ca = chart.corner(mesh.tets(), a, v);
+            let cb = chart.corner(mesh.tets(), b, v);
             out.seam = out
                 .seam
                 .max((map[cb] - (r * map[ca] + t.translation)).amax());

@@ -7,7 +7,8 @@ use std::time::Instant;
 use polycube_mesh::{HexMesh, TetMesh, Vec3};
 use polycube_pipeline::labeling::state_label_structure;
 use polycube_pipeline::{
-    Cut, Origin, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
+    Cut, Origin, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError,
+    StageInfo, StageKind, check_params,
     Transition,
 };
 use serde_json::{Value, json};
@@ -114,7 +115,7 @@ pub fn extract_hex(
     cancelled: &dyn Fn() -> Result<(), StageError>,
 ) -> Result<Extraction, StageError> {
     if !(options.tolerance > 0.0 && options.tolerance < 0.1) {
-        return Err(StageError::InvalidParameter(format!(
+        return Err(StageError::invalid_parameter(format!(
             "tolerance = {} must lie in (0, 0.1) grid units",
             options.tolerance
         )));
@@ -190,21 +191,10 @@ pub fn extract_and_report(
     cancelled: &dyn Fn() -> Result<(), StageError>,
 ) -> Result<(HexMesh, Value), StageError> {
     let mesh = state.mesh.mesh();
-    let need = |what: &str| {
-        StageError::Precondition(format!(
-            "stage extract_hex needs {what}: run the stages before it"
-        ))
-    };
-    let cut = state.cut.as_deref().ok_or_else(|| need("a cut"))?;
-    let map = state
-        .map
-        .as_deref()
-        .ok_or_else(|| need("a quantized map"))?;
-    let transitions: &[Transition] = match state.transitions.as_deref() {
-        Some(t) => t,
-        None if cut.patch_count == 0 => &[],
-        None => return Err(need("the transitions of the cut patches")),
-    };
+    let stage = StageKind::ExtractHex;
+    let cut = state.require_cut(stage)?;
+    let map = state.require_map(stage, "a quantized map")?;
+    let transitions: &[Transition] = state.require_transitions(stage, cut)?;
     let extraction = extract_hex(mesh, cut, transitions, map, options, cancelled)?;
     if extraction.cells.hex.hexes.is_empty() {
         return Err(StageError::Failed(format!(
@@ -251,6 +241,12 @@ pub fn extract_and_report(
 /// default 1e-6) and `max_hexes` (default 20 000 000).
 pub struct ExtractHex;
 
+/// The parameters of [`ExtractHex`].
+pub const PARAMETERS: [ParamSpec; 2] = [
+    ParamSpec::new("tolerance", ParamType::Float, "1e-6", "point-in-tet tolerance in grid units"),
+    ParamSpec::new("max_hexes", ParamType::Unsigned, "20000000", "refuse to extract more hexes than this"),
+];
+
 impl Stage for ExtractHex {
     fn info(&self) -> StageInfo {
         StageInfo {
@@ -261,21 +257,17 @@ impl Stage for ExtractHex {
         }
     }
 
+    fn parameters(&self) -> Option<&'static [ParamSpec]> {
+        Some(&PARAMETERS)
+    }
+
     fn run(
         &self,
         state: &PipelineState,
         params: &Params,
         ctx: &mut RunContext,
     ) -> Result<PipelineState, StageError> {
-        if let Some(unknown) = params
-            .0
-            .keys()
-            .find(|k| !["tolerance", "max_hexes"].contains(&k.as_str()))
-        {
-            return Err(StageError::InvalidParameter(format!(
-                "stage extract_hex (polycube-hexex) has no parameter {unknown:?}; it takes tolerance and max_hexes"
-            )));
-        }
+        check_params(self, params)?;
         let options = ExtractOptions {
             tolerance: params.f64("tolerance", DEFAULT_TOLERANCE)?,
             max_hexes: params.usize("max_hexes", DEFAULT_MAX_HEXES)?,

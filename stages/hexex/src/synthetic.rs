@@ -128,14 +128,8 @@ pub fn unrolled_map(
         let mut found = None;
         'powers: for (k, g) in &powers {
             for &v in &conn.facets[f] {
-                let a = tets[from]
-                    .iter()
-                    .position(|&w| w == v)
-                    .map(|l| map[chart.tet_vertices[from][l]]);
-                let b = tets[to]
-                    .iter()
-                    .position(|&w| w == v)
-                    .map(|l| map[chart.tet_vertices[to][l]]);
+                let a = chart.try_corner(tets, from, v).map(|c| map[c]);
+                let b = chart.try_corner(tets, to, v).map(|c| map[c]);
                 match (a, b) {
                     (Some(a), Some(b)) if (apply(g, &a) - b).norm() <= 1e-9 * scale => {}
                     _ => continue 'powers,

@@ -174,13 +174,13 @@ impl TetCharts {
         let nt = mesh.tet_count();
         let chart = &cut.chart;
         if chart.tet_vertices.len() != nt {
-            return Err(StageError::Precondition(format!(
+            return Err(StageError::precondition(format!(
                 "the cut's chart has {} tets but the mesh has {nt}: the cut belongs to another mesh",
                 chart.tet_vertices.len()
             )));
         }
         if map.len() != chart.vertex_count() {
-            return Err(StageError::Precondition(format!(
+            return Err(StageError::precondition(format!(
                 "the map has {} positions for {} chart vertices",
                 map.len(),
                 chart.vertex_count()
@@ -190,18 +190,18 @@ impl TetCharts {
             .iter()
             .position(|p| p.iter().any(|x| !x.is_finite() || x.abs() > MAX_COORDINATE))
         {
-            return Err(StageError::Precondition(format!(
+            return Err(StageError::precondition(format!(
                 "the map at chart vertex {v} is {:?}: not finite, or beyond {MAX_COORDINATE} grid units",
                 map[v].as_slice()
             )));
         }
         if cut.sides.len() != cut.cut_facets.len() || cut.patch_of.len() != cut.cut_facets.len() {
-            return Err(StageError::Precondition(
-                "the cut's sides or patches do not match its cut facets".into(),
+            return Err(StageError::precondition(
+                "the cut's sides or patches do not match its cut facets",
             ));
         }
         if transitions.len() < cut.patch_count {
-            return Err(StageError::Precondition(format!(
+            return Err(StageError::precondition(format!(
                 "{} transitions for {} cut patches: run hard_align and quantize",
                 transitions.len(),
                 cut.patch_count
@@ -219,7 +219,7 @@ impl TetCharts {
                     grid_maps.push(m);
                 }
                 Err(off) => {
-                    return Err(StageError::Precondition(format!(
+                    return Err(StageError::precondition(format!(
                         "the transition of cut patch {p} has translation {:?}, {off:.3e} from integral: run quantize first",
                         t.translation.as_slice()
                     )));
@@ -242,7 +242,7 @@ impl TetCharts {
             let [from, to] = cut.sides[i];
             let ft = conn.facet_tets.get(f).copied().unwrap_or([NONE, NONE]);
             if !(ft == [from, to] || ft == [to, from]) || cut.patch_of[i] >= grid_maps.len() {
-                return Err(StageError::Precondition(format!(
+                return Err(StageError::precondition(format!(
                     "cut facet {f} names tets {from} and {to}, or a missing patch: the cut belongs to another mesh"
                 )));
             }

@@ -381,7 +381,7 @@ fn the_stage_sets_the_hex_mesh_and_refuses_bad_input_without_touching_the_state(
         .run(&short, &Params::default(), &mut ctx)
         .unwrap_err();
     assert!(
-        matches!(err, StageError::Precondition(ref m) if m.contains("positions for")),
+        matches!(err, StageError::Precondition(ref m) if m.to_string().contains("positions for")),
         "{err}"
     );
 
@@ -403,7 +403,7 @@ fn the_stage_sets_the_hex_mesh_and_refuses_bad_input_without_touching_the_state(
         .run(&huge, &Params::default(), &mut ctx)
         .unwrap_err();
     assert!(
-        matches!(err, StageError::Failed(ref m) if m.contains("max_hexes")),
+        matches!(err, StageError::Failed(ref m) if m.to_string().contains("max_hexes")),
         "{err}"
     );
 
@@ -421,7 +421,7 @@ fn the_stage_sets_the_hex_mesh_and_refuses_bad_input_without_touching_the_state(
         .run(&fractional, &Params::default(), &mut ctx)
         .unwrap_err();
     assert!(
-        matches!(err, StageError::Precondition(ref m) if m.contains("integral")),
+        matches!(err, StageError::Precondition(ref m) if m.to_string().contains("integral")),
         "{err}"
     );
 

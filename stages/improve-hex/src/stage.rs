@@ -15,7 +15,8 @@ use std::time::Instant;
 use polycube_hexex::{QualityReport, Summary, hex_quality, histogram_json, quality_report};
 use polycube_mesh::HexMesh;
 use polycube_pipeline::{
-    Origin, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
+    Origin, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
+    StageKind,
 };
 use serde_json::{Value, json};
 
@@ -24,14 +25,14 @@ use crate::smoothing::{RELEASE_BELOW, SmoothOptions, Smoothing, release_flat, sm
 use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface};
 
 /// The parameters `improve_hex` reads.
-pub const PARAMETERS: [&str; 7] = [
-    "enabled",
-    "pad",
-    "smooth",
-    "iterations",
-    "depth",
-    "floor",
-    "feature_angle",
+pub const PARAMETERS: [ParamSpec; 7] = [
+    ParamSpec::new("enabled", ParamType::Bool, "true", "false passes the extracted mesh through"),
+    ParamSpec::new("pad", ParamType::Choice(&["true", "always", "false"]), "true", "a boundary layer: where it helps, always or never"),
+    ParamSpec::new("smooth", ParamType::Bool, "true", "smooth, keeping every hex positive"),
+    ParamSpec::new("iterations", ParamType::Unsigned, "40", "smoothing sweeps (the first 8 over the whole mesh)"),
+    ParamSpec::new("depth", ParamType::Float, "0.3", "padding depth in boundary edge lengths, in (0, 1)"),
+    ParamSpec::new("floor", ParamType::Float, "0.1", "the scaled Jacobian no move may go below, in [0, 1)"),
+    ParamSpec::new("feature_angle", ParamType::Float, "35", "dihedral angle (degrees) above which a boundary edge is a feature"),
 ];
 
 /// When to add the boundary layer.
@@ -77,19 +78,14 @@ impl Default for ImproveOptions {
 impl ImproveOptions {
     /// The options of `params`, refusing unknown names and values out of range.
     pub fn from_params(params: &Params) -> Result<Self, StageError> {
-        if let Some(unknown) = params.0.keys().find(|k| !PARAMETERS.contains(&k.as_str())) {
-            return Err(StageError::InvalidParameter(format!(
-                "stage improve_hex (polycube-improve-hex) has no parameter {unknown:?}; it takes {}",
-                PARAMETERS.join(", ")
-            )));
-        }
+        params.check_known(&PadAndSmooth.info(), &PARAMETERS)?;
         let d = ImproveOptions::default();
         let pad = match params.0.get("pad").map(String::as_str) {
             None | Some("true") => PadMode::WhereItHelps,
             Some("false") => PadMode::Never,
             Some("always") => PadMode::Always,
             Some(other) => {
-                return Err(StageError::InvalidParameter(format!(
+                return Err(StageError::invalid_parameter(format!(
                     "pad = {other:?} must be true (where it helps), always or false"
                 )));
             }
@@ -106,19 +102,19 @@ impl ImproveOptions {
             },
         };
         if !(o.depth > 0.0 && o.depth < 1.0) {
-            return Err(StageError::InvalidParameter(format!(
+            return Err(StageError::invalid_parameter(format!(
                 "depth = {} must lie in (0, 1) boundary edge lengths",
                 o.depth
             )));
         }
         if !(o.smoothing.floor >= 0.0 && o.smoothing.floor < 1.0) {
-            return Err(StageError::InvalidParameter(format!(
+            return Err(StageError::invalid_parameter(format!(
                 "floor = {} must lie in [0, 1)",
                 o.smoothing.floor
             )));
         }
         if !(o.feature_angle_deg >= 0.0 && o.feature_angle_deg <= 180.0) {
-            return Err(StageError::InvalidParameter(format!(
+            return Err(StageError::invalid_parameter(format!(
                 "feature_angle = {} must lie in [0, 180] degrees",
                 o.feature_angle_deg
             )));
@@ -328,6 +324,10 @@ impl Stage for PadAndSmooth {
         }
     }
 
+    fn parameters(&self) -> Option<&'static [ParamSpec]> {
+        Some(&PARAMETERS)
+    }
+
     fn run(
         &self,
         state: &PipelineState,
@@ -337,8 +337,8 @@ impl Stage for PadAndSmooth {
         let options = ImproveOptions::from_params(params)?;
         let enabled = params.bool("enabled", true)?;
         let raw = state.hex.clone().ok_or_else(|| {
-            StageError::Precondition(
-                "stage improve_hex needs a hex mesh: run ExtractHex first".into(),
+            StageError::precondition(
+                "stage improve_hex needs a hex mesh: run ExtractHex first",
             )
         })?;
         let mut next = state.clone();

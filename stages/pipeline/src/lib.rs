@@ -3,6 +3,7 @@
 //! register through, and the [`Registry`] of implementations.
 
 pub mod axis;
+pub mod error;
 pub mod cube_rotation;
 pub mod labeling;
 pub mod registry;
@@ -17,8 +18,10 @@ pub use cube_rotation::CubeRotation;
 pub use labeling::{LabelStructure, label_structure, state_label_structure};
 pub use registry::Registry;
 pub use runner::{check_order, run_stage};
+pub use error::{ParamError, Precondition, StageError};
 pub use stage::{
-    Origin, Params, Progress, RunContext, Stage, StageCache, StageError, StageInfo, StageKind,
+    Origin, ParamSpec, ParamType, Params, Progress, RunContext, Stage, StageCache, StageInfo,
+    StageKind, check_params,
 };
 pub use state::{
     Chart, Cut, PipelineState, RoundingProgress, Transition, model_report, surface_report,

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use crate::stage::{Stage, StageError, StageInfo, StageKind};
+use crate::stage::{Precondition, Stage, StageError, StageInfo, StageKind};
 
 /// Implementations by stage and name, with a default per stage.
 #[derive(Clone, Default)]
@@ -24,7 +24,7 @@ impl Registry {
         let info = stage.info();
         let key = (info.kind, info.name.clone());
         if self.stages.contains_key(&key) {
-            return Err(StageError::Precondition(format!(
+            return Err(StageError::precondition(format!(
                 "an implementation {:?} of stage {} is already registered",
                 info.name,
                 info.kind.name()
@@ -67,16 +67,16 @@ impl Registry {
             .get(&(kind, name.to_string()))
             .cloned()
             .ok_or_else(|| {
-                let known: Vec<&str> = self
-                    .stages
-                    .keys()
-                    .filter(|(k, _)| *k == kind)
-                    .map(|(_, n)| n.as_str())
-                    .collect();
-                StageError::Precondition(format!(
-                    "stage {} has no implementation {name:?} (available: {known:?})",
-                    kind.name()
-                ))
+                StageError::Precondition(Precondition::NotFound {
+                    stage: kind.name(),
+                    name: name.to_string(),
+                    available: self
+                        .stages
+                        .keys()
+                        .filter(|(k, _)| *k == kind)
+                        .map(|(_, n)| n.clone())
+                        .collect(),
+                })
             })
     }
 

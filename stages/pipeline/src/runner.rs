@@ -3,7 +3,9 @@
 
 use std::time::Instant;
 
-use crate::stage::{Params, RunContext, Stage, StageError, StageKind};
+use crate::stage::{
+    Params, Precondition, RunContext, Stage, StageError, StageKind, check_params,
+};
 use crate::state::PipelineState;
 
 impl StageKind {
@@ -44,7 +46,7 @@ impl StageKind {
 /// Checks that `kind` may run on `state` now.
 pub fn check_order(state: &PipelineState, kind: StageKind) -> Result<(), StageError> {
     if kind != StageKind::Tetrahedralize && state.mesh.is_empty() {
-        return Err(StageError::Precondition(format!(
+        return Err(StageError::precondition(format!(
             "stage {} needs a tet mesh, but {} is a surface: run {} first (a tetrahedralize plugin, e.g. tetgen)",
             kind.name(),
             state.mesh.name,
@@ -55,22 +57,20 @@ pub fn check_order(state: &PipelineState, kind: StageKind) -> Result<(), StageEr
         state
             .mesh
             .require_single_solid()
-            .map_err(|e| StageError::Precondition(e.to_string()))?;
+            .map_err(|e| StageError::precondition(e.to_string()))?;
     }
     if let Some(before) = kind.requires() {
         if !state.has_run(before) {
-            return Err(StageError::Precondition(format!(
-                "stage {} needs stage {} first: run {}",
-                kind.name(),
-                before.name(),
-                before.rpc_name()
-            )));
+            return Err(StageError::Precondition(Precondition::StageFirst {
+                stage: kind.name(),
+                needs: before.name(),
+                run: before.rpc_name(),
+            }));
         }
     }
     if kind == StageKind::HardAlign && !state.rounding.as_ref().is_some_and(|r| r.complete) {
-        return Err(StageError::Precondition(
-            "stage hard_align needs every boundary facet labelled: run RunRounding to completion"
-                .into(),
+        return Err(StageError::precondition(
+            "stage hard_align needs every boundary facet labelled: run RunRounding to completion",
         ));
     }
     Ok(())
@@ -87,6 +87,7 @@ pub fn run_stage(
 ) -> Result<PipelineState, StageError> {
     let info = stage.info();
     check_order(state, info.kind)?;
+    check_params(stage, params)?;
     let mut input = state.clone();
     // A rounding step continues the labelling, it does not restart it.
     let continues = info.kind == StageKind::Rounding && state.has_run(StageKind::Rounding);

@@ -114,38 +114,7 @@ pub struct StageInfo {
     pub origin: Origin,
 }
 
-/// Why a stage did not produce a new state.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum StageError {
-    /// An earlier stage must run first, or the mesh is unsuitable.
-    #[error("{0}")]
-    Precondition(String),
-    /// A parameter is missing, malformed or out of range.
-    #[error("invalid parameter: {0}")]
-    InvalidParameter(String),
-    /// The caller cancelled the run.
-    #[error("cancelled")]
-    Cancelled,
-    /// No implementation exists for this stage yet.
-    #[error("not implemented: {0}")]
-    Unimplemented(String),
-    /// The computation failed (numerical breakdown, plugin error, ...).
-    #[error("{0}")]
-    Failed(String),
-    /// The stage ran, but what it would hand on cannot give a valid mesh
-    /// (a map the repair cannot make injective, an orientation-reversing
-    /// map): it fails instead of passing it on.
-    #[error("stage {stage}: {count} {cause}")]
-    Unusable {
-        /// The stage's name.
-        stage: &'static str,
-        /// What is wrong, in words, read after the count ("tets stay
-        /// inverted ...").
-        cause: String,
-        /// How many elements are affected.
-        count: usize,
-    },
-}
+pub use crate::error::{ParamError, Precondition, StageError};
 
 /// Stage parameters as name-value strings: the one form that crosses the
 /// protobuf, the command line and the plugin ABI alike.
@@ -188,12 +157,95 @@ impl Params {
             None => Ok(default),
             Some(text) => match text.parse::<T>() {
                 Ok(v) if ok(&v) => Ok(v),
-                _ => Err(StageError::InvalidParameter(format!(
-                    "{name} = {text:?} is not a valid {}",
-                    std::any::type_name::<T>()
-                ))),
+                _ => Err(StageError::InvalidParameter(ParamError::Malformed {
+                    name: name.to_string(),
+                    value: text.clone(),
+                    expected: std::any::type_name::<T>(),
+                })),
             },
         }
+    }
+
+    /// Refuses any parameter not in `declared`, naming the stage
+    /// (`info`) and what it takes.
+    pub fn check_known(&self, info: &StageInfo, declared: &[ParamSpec]) -> Result<(), StageError> {
+        match self
+            .0
+            .keys()
+            .find(|k| !declared.iter().any(|p| p.name == k.as_str()))
+        {
+            Some(unknown) => Err(StageError::InvalidParameter(ParamError::Unknown {
+                stage: format!("{} ({})", info.kind.name(), info.name),
+                name: unknown.clone(),
+                known: declared.iter().map(|p| p.name.to_string()).collect(),
+            })),
+            None => Ok(()),
+        }
+    }
+}
+
+/// What a parameter's value must be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParamType {
+    /// `true` or `false`.
+    Bool,
+    /// A non-negative integer.
+    Unsigned,
+    /// A finite number.
+    Float,
+    /// One of these words.
+    Choice(&'static [&'static str]),
+}
+
+impl ParamType {
+    /// The type in words ("true|false", "integer", "number", "a|b|c").
+    pub fn describe(self) -> String {
+        match self {
+            ParamType::Bool => "true|false".into(),
+            ParamType::Unsigned => "integer".into(),
+            ParamType::Float => "number".into(),
+            ParamType::Choice(words) => words.join("|"),
+        }
+    }
+}
+
+/// One parameter a stage implementation takes: what [`Stage::parameters`]
+/// lists, so the runner refuses unknown names and a client can show them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ParamSpec {
+    /// The name as given on the command line (`STAGE.NAME=VALUE`).
+    pub name: &'static str,
+    /// What its value must be.
+    pub ty: ParamType,
+    /// Its default, in words ("10", "true", "from the mesh").
+    pub default: &'static str,
+    /// What it does, in one line.
+    pub doc: &'static str,
+}
+
+impl ParamSpec {
+    /// A parameter description.
+    pub const fn new(
+        name: &'static str,
+        ty: ParamType,
+        default: &'static str,
+        doc: &'static str,
+    ) -> Self {
+        ParamSpec {
+            name,
+            ty,
+            default,
+            doc,
+        }
+    }
+}
+
+/// Refuses parameters `stage` does not declare (nothing when it declares
+/// no list, as a plugin across the ABI does: it checks its own).
+pub fn check_params(stage: &dyn Stage, params: &Params) -> Result<(), StageError> {
+    match stage.parameters() {
+        Some(declared) => params.check_known(&stage.info(), declared),
+        None => Ok(()),
     }
 }
 
@@ -262,6 +314,12 @@ impl<'a> RunContext<'a> {
 pub trait Stage: Send + Sync {
     /// Kind, name, version and origin.
     fn info(&self) -> StageInfo;
+
+    /// The parameters it takes; `None` when it checks its own (a plugin
+    /// across the ABI). [`crate::run_stage`] refuses any other name.
+    fn parameters(&self) -> Option<&'static [ParamSpec]> {
+        None
+    }
 
     /// Runs the stage on `state`, returning the next state. Must not modify
     /// anything the caller can see on failure (it only gets `&state`).

@@ -10,6 +10,7 @@ use polycube_mesh::{HexMesh, PreparedMesh, SurfaceMesh, Vec3};
 
 use crate::axis::Axis;
 use crate::cube_rotation::CubeRotation;
+use crate::error::{Precondition, StageError};
 use crate::stage::StageKind;
 
 /// The cut of Sec. 7.1 that opens the solid into one simply-connected chart.
@@ -54,6 +55,21 @@ pub struct Chart {
 }
 
 impl Chart {
+    /// The chart vertex at mesh vertex `v` of tet `t`, with `tets` the
+    /// mesh's tets; `None` when `t` does not hold `v`.
+    pub fn try_corner(&self, tets: &[[usize; 4]], t: usize, v: usize) -> Option<usize> {
+        let k = tets[t].iter().position(|&x| x == v)?;
+        Some(self.tet_vertices[t][k])
+    }
+
+    /// [`Chart::try_corner`] for a vertex known to be one of the tet's.
+    ///
+    /// # Panics
+    /// When tet `t` does not hold `v`.
+    pub fn corner(&self, tets: &[[usize; 4]], t: usize, v: usize) -> usize {
+        self.try_corner(tets, t, v).expect("vertex of its tet")
+    }
+
     /// Number of chart vertices.
     pub fn vertex_count(&self) -> usize {
         self.vertex_origin.len()
@@ -248,6 +264,52 @@ impl PipelineState {
     pub fn boundary_facet_count(&self) -> usize {
         self.mesh.mesh().conn().boundary.len()
     }
+
+    /// The cut, which `stage` reads, or a precondition error saying what to run.
+    pub fn require_cut(&self, stage: StageKind) -> Result<&Cut, StageError> {
+        self.cut.as_deref().ok_or_else(|| missing(stage, "a cut"))
+    }
+
+    /// The rotation field, which `stage` reads.
+    pub fn require_quaternions(&self, stage: StageKind) -> Result<&[[f64; 4]], StageError> {
+        self.quaternions
+            .as_deref()
+            .ok_or_else(|| missing(stage, "a rotation field"))
+    }
+
+    /// The map, which `stage` reads; `what` names it in the error ("a
+    /// stage I map", "a quantized map").
+    pub fn require_map(&self, stage: StageKind, what: &'static str) -> Result<&[Vec3], StageError> {
+        self.map.as_deref().ok_or_else(|| missing(stage, what))
+    }
+
+    /// The labels (one per boundary facet, some maybe unset), which `stage` reads.
+    pub fn require_labels(&self, stage: StageKind) -> Result<&[Option<Axis>], StageError> {
+        self.labels.as_deref().ok_or_else(|| missing(stage, "labels"))
+    }
+
+    /// The transitions of `cut`'s patches, which `stage` reads: none needed
+    /// when the cut has no patches.
+    pub fn require_transitions(
+        &self,
+        stage: StageKind,
+        cut: &Cut,
+    ) -> Result<&[Transition], StageError> {
+        match self.transitions.as_deref() {
+            Some(t) => Ok(t),
+            None if cut.patch_count == 0 => Ok(&[]),
+            None => Err(missing(stage, "the transitions of the cut patches")),
+        }
+    }
+}
+
+/// `stage` lacks `what`: run the stage it needs first.
+fn missing(stage: StageKind, what: &'static str) -> StageError {
+    StageError::Precondition(Precondition::Missing {
+        stage: stage.name(),
+        what,
+        run: stage.requires().map_or("the stages before it", StageKind::rpc_name),
+    })
 }
 
 /// The `model` section of a surface input before it is tetrahedralized.

@@ -12,7 +12,9 @@ use serde_json::{Value, json};
 
 use polycube_mesh::{PreparedMesh, RawMesh, SurfaceMesh};
 
-use crate::stage::{Origin, Params, RunContext, Stage, StageError, StageInfo, StageKind};
+use crate::stage::{
+    Origin, ParamSpec, ParamType, Params, RunContext, Stage, StageError, StageInfo, StageKind,
+};
 use crate::state::{PipelineState, model_report, surface_report};
 
 /// Target hex count when neither a hex nor a tet size is given: quantize's
@@ -31,6 +33,28 @@ pub const TET_EDGE_PER_HEX_EDGE: f64 = 2.0;
 
 /// The parameters [`tet_size`] reads; implementations may add their own.
 pub const SIZE_PARAMS: [&str; 3] = ["edge_length", "hex_edge_length", "hexes"];
+
+/// [`SIZE_PARAMS`] described, for a stage's declared list (at most one of them).
+pub const SIZE_PARAMETERS: [ParamSpec; 3] = [
+    ParamSpec::new(
+        "edge_length",
+        ParamType::Float,
+        "from the hex size",
+        "the target tet edge length",
+    ),
+    ParamSpec::new(
+        "hex_edge_length",
+        ParamType::Float,
+        "from the volume",
+        "the hex edge length the tets are sized for",
+    ),
+    ParamSpec::new(
+        "hexes",
+        ParamType::Float,
+        "3000",
+        "the hex count the tets are sized for",
+    ),
+];
 
 /// The target tet size and where it came from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,7 +79,7 @@ pub fn tet_size(surface: &SurfaceMesh, params: &Params) -> Result<TetSize, Stage
         .filter(|k| params.0.contains_key(*k))
         .collect();
     if given.len() > 1 {
-        return Err(StageError::InvalidParameter(format!(
+        return Err(StageError::invalid_parameter(format!(
             "give at most one of edge_length, hex_edge_length and hexes (got {})",
             given.join(", ")
         )));
@@ -65,14 +89,14 @@ pub fn tet_size(surface: &SurfaceMesh, params: &Params) -> Result<TetSize, Stage
         if v > 0.0 {
             Ok(v)
         } else {
-            Err(StageError::InvalidParameter(format!(
+            Err(StageError::invalid_parameter(format!(
                 "{name} = {v} must be positive"
             )))
         }
     };
     let volume = surface.volume();
     if !(volume > 0.0) {
-        return Err(StageError::Precondition(format!(
+        return Err(StageError::precondition(format!(
             "the surface of {} encloses volume {volume}: nothing to fill",
             surface.name
         )));
@@ -93,7 +117,7 @@ pub fn tet_size(surface: &SurfaceMesh, params: &Params) -> Result<TetSize, Stage
     // A bound on the tet count keeps a typo from filling the memory.
     let max_volume = edge_length.powi(3) / (6.0 * 2f64.sqrt());
     if volume / max_volume > 2.0e7 {
-        return Err(StageError::InvalidParameter(format!(
+        return Err(StageError::invalid_parameter(format!(
             "tets of edge {edge_length:.3e} would need about {:.1e} tets to fill volume {volume:.3e}; ask for a coarser size",
             volume / max_volume
         )));
@@ -136,6 +160,12 @@ impl Stage for TetInput {
         }
     }
 
+    /// The size parameters a tetrahedralizer takes, so one command line
+    /// serves a tet input and a surface alike (a tet input ignores them).
+    fn parameters(&self) -> Option<&'static [ParamSpec]> {
+        Some(&SIZE_PARAMETERS)
+    }
+
     fn run(
         &self,
         state: &PipelineState,
@@ -143,7 +173,7 @@ impl Stage for TetInput {
         _ctx: &mut RunContext,
     ) -> Result<PipelineState, StageError> {
         pass_tet_input(state, "tet-input").ok_or_else(|| {
-            StageError::Precondition(format!(
+            StageError::precondition(format!(
                 "{} is a surface: the built-in tetrahedralize (tet-input) only passes tet meshes through; \
                  load the tetgen plugin (cargo build --release -p polycube-plugin-tetgen, then plugins load or --plugin \
                  target/release/libpolycube_plugin_tetgen.so) and choose it (--use tetrahedralize=tetgen)",
@@ -164,7 +194,7 @@ pub fn filled(
     section: Value,
 ) -> Result<PipelineState, StageError> {
     let surface = state.surface.as_ref().ok_or_else(|| {
-        StageError::Precondition("the input is a tet mesh: there is no surface to fill".into())
+        StageError::precondition("the input is a tet mesh: there is no surface to fill")
     })?;
     let mut raw = raw.clone();
     raw.source = surface.name.clone();

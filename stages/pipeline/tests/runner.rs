@@ -91,7 +91,7 @@ fn out_of_order_stages_say_what_to_run_first() {
     let StageError::Precondition(message) = err else {
         panic!("expected a precondition error")
     };
-    assert!(message.contains("RunRounding"), "{message}");
+    assert!(message.to_string().contains("RunRounding"), "{message}");
 }
 
 #[test]
@@ -124,7 +124,7 @@ fn a_failed_stage_leaves_the_state_as_it_was_and_rerunning_invalidates_later_res
 fn bad_parameters_are_refused_by_name() {
     let p = Params::from_pairs([("omega", "ten"), ("steps", "-1")]);
     assert!(
-        matches!(p.f64("omega", 10.0), Err(StageError::InvalidParameter(m)) if m.contains("omega"))
+        matches!(p.f64("omega", 10.0), Err(StageError::InvalidParameter(m)) if m.to_string().contains("omega"))
     );
     assert!(p.usize("steps", 1).is_err());
     assert_eq!(p.f64("missing", 2.5).unwrap(), 2.5);

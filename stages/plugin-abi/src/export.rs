@@ -61,7 +61,8 @@ impl FnStage {
             kind,
             name: name.to_string(),
             version: version.to_string(),
-            origin: polycube_pipeline::Origin::Builtin,
+            // The host replaces this with the library's path when it loads it.
+            origin: polycube_pipeline::Origin::Plugin(String::new()),
         };
         FnStage { info, run }
     }
@@ -364,10 +365,9 @@ pub fn status_of(e: &StageError) -> i32 {
 /// host rebuilds the same error from status and message.
 fn error_message(e: StageError) -> String {
     match e {
-        StageError::Precondition(m)
-        | StageError::InvalidParameter(m)
-        | StageError::Unimplemented(m)
-        | StageError::Failed(m) => m,
+        StageError::Precondition(p) => p.to_string(),
+        StageError::InvalidParameter(p) => p.to_string(),
+        StageError::Unimplemented(m) | StageError::Failed(m) => m,
         StageError::Cancelled => String::new(),
         unusable @ StageError::Unusable { .. } => unusable.to_string(),
     }

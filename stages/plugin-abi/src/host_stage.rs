@@ -97,8 +97,8 @@ impl PluginStage {
             self.library.path.display()
         );
         match status {
-            ffi::STATUS_PRECONDITION => StageError::Precondition(message),
-            ffi::STATUS_INVALID_PARAMETER => StageError::InvalidParameter(message),
+            ffi::STATUS_PRECONDITION => StageError::precondition(message),
+            ffi::STATUS_INVALID_PARAMETER => StageError::invalid_parameter(message),
             ffi::STATUS_CANCELLED => StageError::Cancelled,
             ffi::STATUS_UNIMPLEMENTED => StageError::Unimplemented(message),
             ffi::STATUS_FAILED => StageError::Failed(format!("{who} failed {during}: {message}")),

@@ -44,7 +44,7 @@ fn panics(_: PipelineState, _: &Params) -> Result<PipelineState, StageError> {
 
 fn refuses(_: PipelineState, params: &Params) -> Result<PipelineState, StageError> {
     params.usize("steps", 1)?;
-    Err(StageError::Precondition("run the cut first".into()))
+    Err(StageError::precondition("run the cut first"))
 }
 
 fn wrong_length(mut state: PipelineState, _: &Params) -> Result<PipelineState, StageError> {
@@ -222,11 +222,11 @@ fn stage_errors_keep_their_kind_and_bad_answers_are_refused() {
     );
     assert_eq!(
         result.unwrap_err(),
-        StageError::Precondition("run the cut first".into())
+        StageError::precondition("run the cut first")
     );
     let bad = Params::from_pairs([("steps", "many")]);
     let (result, _) = run(plugin("refuses").as_ref(), &state, &bad, &mut None);
-    assert!(matches!(result, Err(StageError::InvalidParameter(m)) if m.contains("steps")));
+    assert!(matches!(result, Err(StageError::InvalidParameter(m)) if m.to_string().contains("steps")));
     let (result, _) = run(
         plugin("wrong-length").as_ref(),
         &state,

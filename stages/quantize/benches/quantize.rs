@@ -167,13 +167,7 @@ fn plain_rounding(state: &PipelineState, params: &Params) -> (f64, usize) {
         Ok(p) => p,
         Err(_) => return (f64::NAN, usize::MAX),
     };
-    match polycube_quantize::quantize(
-        &prepared,
-        state,
-        params,
-        polycube_quantize::Method::Plain,
-        &|| Ok(()),
-    ) {
+    match polycube_plugin_plain_rounding::plain_quantize(&prepared, state, params, &|| Ok(())) {
         Ok(o) => (o.quantized.volume, o.quantized.collapsed_patches()),
         Err(_) => (f64::NAN, usize::MAX),
     }

@@ -80,14 +80,9 @@ fn main() {
         }
         let prepared = polycube_quantize::prepare(&state, &|| Ok(())).expect("prepares");
         for p in &sets {
-            let plain = polycube_quantize::quantize(
-                &prepared,
-                &state,
-                p,
-                polycube_quantize::Method::Plain,
-                &|| Ok(()),
-            )
-            .expect("plain rounding");
+            let plain =
+                polycube_plugin_plain_rounding::plain_quantize(&prepared, &state, p, &|| Ok(()))
+                    .expect("plain rounding");
             println!(
                 "{name} plain-rounding {:?}: hexes_expected {:.0} collapsed {} inverted {}",
                 p.0,

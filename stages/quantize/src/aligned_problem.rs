@@ -60,17 +60,12 @@ pub struct AlignedProblem {
 /// for every boundary facet, a field, one transition per cut patch and a map.
 pub fn rebuild(state: &PipelineState) -> Result<AlignedProblem, StageError> {
     let mesh = state.mesh.mesh();
-    let need = |what: &str| {
-        StageError::Precondition(format!("stage quantize needs {what}: run HardAlign first"))
-    };
-    let cut = state.cut.as_deref().ok_or_else(|| need("a cut"))?;
-    let quaternions = state
-        .quaternions
-        .as_deref()
-        .ok_or_else(|| need("a rotation field"))?;
-    let raw = state.labels.as_deref().ok_or_else(|| need("labels"))?;
+    let stage = StageKind::Quantize;
+    let cut = state.require_cut(stage)?;
+    let quaternions = state.require_quaternions(stage)?;
+    let raw = state.require_labels(stage)?;
     if raw.len() != state.boundary_facet_count() {
-        return Err(StageError::Precondition(format!(
+        return Err(StageError::precondition(format!(
             "{} labels for {} boundary facets",
             raw.len(),
             state.boundary_facet_count()
@@ -80,16 +75,16 @@ pub fn rebuild(state: &PipelineState) -> Result<AlignedProblem, StageError> {
         .iter()
         .enumerate()
         .map(|(b, l)| {
-            l.ok_or_else(|| StageError::Precondition(format!("boundary facet {b} has no label")))
+            l.ok_or_else(|| StageError::precondition(format!("boundary facet {b} has no label")))
         })
         .collect::<Result<_, _>>()?;
-    let rotations: Vec<CubeRotation> = match state.transitions.as_deref() {
-        Some(t) => t.iter().map(|t| t.rotation).collect(),
-        None if cut.patch_count == 0 => Vec::new(),
-        None => return Err(need("the transitions of the cut patches")),
-    };
+    let rotations: Vec<CubeRotation> = state
+        .require_transitions(stage, cut)?
+        .iter()
+        .map(|t| t.rotation)
+        .collect();
     if rotations.len() != cut.patch_count {
-        return Err(StageError::Precondition(format!(
+        return Err(StageError::precondition(format!(
             "{} transitions for {} cut patches",
             rotations.len(),
             cut.patch_count

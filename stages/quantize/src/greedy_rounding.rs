@@ -80,25 +80,3 @@ pub fn greedy_round<'a>(
     stats.conflicts = bounds.conflicts;
     Ok((solve, stats))
 }
-
-/// Plain rounding, for comparison: every integral variable to the integer
-/// nearest its stage II value (in the default gauge) at once, no
-/// re-solve between and no order constraints.
-pub fn round_all_at_once<'a>(
-    block: &'a VariableBlock,
-    unit: f64,
-    default_gauge: [f64; 3],
-    integral: &[bool],
-) -> Result<(FixedSolve<'a>, RoundingStats), StageError> {
-    let mut solve = FixedSolve::new(block, unit, default_gauge);
-    let g = solve.values();
-    let mut stats = RoundingStats::default();
-    let mut fixed = 0;
-    for j in (0..block.len()).filter(|&j| integral[j]) {
-        stats.max_jump = stats.max_jump.max((g[j] - g[j].round()).abs());
-        solve.fix(j, g[j].round())?;
-        fixed += 1;
-    }
-    stats.fixed_per_round.push(fixed);
-    Ok((solve, stats))
-}

@@ -7,7 +7,8 @@
 //! - [`fixed_solve`]: the minimizer with variables fixed, gauge free.
 //! - [`order_constraints`]: which planes must stay one unit apart so no
 //!   part collapses; [`feasible_bounds`]: the integers that keeps allowed.
-//! - [`greedy_rounding`]: the rounding loop (and plain rounding, for comparison).
+//! - [`greedy_rounding`]: the rounding loop. Other roundings (the
+//!   `plain-rounding` plugin) plug into [`quantize_with`].
 //! - [`quantized_map`]: the result in grid units and its figures.
 //! - [`scale`]: the grid unit; [`stage`]: the built-in stage [`GreedyMip`].
 
@@ -23,6 +24,6 @@ pub mod variable_block;
 
 pub use scale::{DEFAULT_HEXES, Scale, ScaleSource, choose_scale};
 pub use stage::{
-    GREEDY_MIP, GreedyMip, Method, Outcome, Prepared, apply, prepare, prepare_cached, quantize,
-    report,
+    GREEDY_MIP, GREEDY_MIP_PARAMETERS, GreedyMip, Outcome, Prepared, Rounding, apply, prepare,
+    prepare_cached, quantize, quantize_with, report,
 };

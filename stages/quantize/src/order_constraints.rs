@@ -75,11 +75,7 @@ struct WallEdge {
 }
 
 fn chart_vertex(mesh: &TetMesh, cut: &Cut, t: usize, v: usize) -> usize {
-    let k = mesh.tets()[t]
-        .iter()
-        .position(|&x| x == v)
-        .expect("vertex of its tet");
-    cut.chart.tet_vertices[t][k]
+    cut.chart.corner(mesh.tets(), t, v)
 }
 
 fn find(parent: &mut [usize], mut x: usize) -> usize {

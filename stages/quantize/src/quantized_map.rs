@@ -40,12 +40,6 @@ impl QuantizedMap {
     }
 }
 
-fn local(mesh: &TetMesh, t: usize, v: usize) -> usize {
-    mesh.tets()[t]
-        .iter()
-        .position(|&x| x == v)
-        .expect("vertex of its tet")
-}
 
 /// The full minimizer for the fixed variables of `solve` (one
 /// back-substitution with stage II's factor), translated into `solve`'s
@@ -103,7 +97,7 @@ pub fn quantized_map(
     for (b, facet) in conn.boundary.iter().enumerate() {
         let d = problem.labels[b].dimension();
         for v in facet.vertices {
-            let c = chart.tet_vertices[facet.tet][local(mesh, facet.tet, v)];
+            let c = chart.corner(mesh.tets(), facet.tet, v);
             snap(&mut map[c][d]);
         }
     }
@@ -127,7 +121,7 @@ pub fn quantized_map(
     for (b, facet) in conn.boundary.iter().enumerate() {
         let p = facet
             .vertices
-            .map(|v| map[chart.tet_vertices[facet.tet][local(mesh, facet.tet, v)]]);
+            .map(|v| map[chart.corner(mesh.tets(), facet.tet, v)]);
         patch_areas[problem.patches.patch_of[b]] +=
             0.5 * (p[1] - p[0]).cross(&(p[2] - p[0])).norm();
     }

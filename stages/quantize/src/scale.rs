@@ -21,7 +21,7 @@
 //! pipeline's refinement. Gaps under an eighth of the volume's unit are not
 //! walls but steps of a jagged patch border, and are not counted.
 
-use polycube_pipeline::{Params, StageError};
+use polycube_pipeline::{ParamSpec, ParamType, Params, StageError};
 
 /// Default target hex count: fine enough that each part of the shared
 /// models gets a few layers, coarse enough for fast extraction.
@@ -72,6 +72,14 @@ pub struct Scale {
 /// The parameter names [`choose_scale`] reads.
 pub const SCALE_PARAMS: [&str; 3] = ["scale", "edge_length", "hexes"];
 
+/// The parameters [`choose_scale`] reads, for a stage's declared list: at
+/// most one of them, the default from the volume and the thinnest wall.
+pub const SCALE_PARAMETERS: [ParamSpec; 3] = [
+    ParamSpec::new("scale", ParamType::Float, "from the volume", "the grid unit in model units"),
+    ParamSpec::new("edge_length", ParamType::Float, "from the volume", "the target hex edge length (the same as scale)"),
+    ParamSpec::new("hexes", ParamType::Float, "3000", "the target hex count, from the polycube's volume"),
+];
+
 /// How much finer than the volume's unit the thinnest wall may make the
 /// default unit (see the module comment).
 pub const THIN_WALL_REFINEMENT: f64 = 2.0;
@@ -88,13 +96,13 @@ pub fn choose_scale(params: &Params, volume: f64, wall_gaps: &[f64]) -> Result<S
         .filter(|k| params.0.contains_key(*k))
         .collect();
     if given.len() > 1 {
-        return Err(StageError::InvalidParameter(format!(
+        return Err(StageError::invalid_parameter(format!(
             "give at most one of scale, edge_length and hexes (got {})",
             given.join(", ")
         )));
     }
     if !(volume.is_finite() && volume > 0.0) {
-        return Err(StageError::Precondition(format!(
+        return Err(StageError::precondition(format!(
             "the polycube domain has volume {volume}: stage II produced no usable domain"
         )));
     }
@@ -103,7 +111,7 @@ pub fn choose_scale(params: &Params, volume: f64, wall_gaps: &[f64]) -> Result<S
         if v > 0.0 {
             Ok(v)
         } else {
-            Err(StageError::InvalidParameter(format!(
+            Err(StageError::invalid_parameter(format!(
                 "{name} = {v} must be positive"
             )))
         }
@@ -129,7 +137,7 @@ pub fn choose_scale(params: &Params, volume: f64, wall_gaps: &[f64]) -> Result<S
     };
     let target_hexes = volume / unit.powi(3);
     if target_hexes > MAX_HEXES {
-        return Err(StageError::InvalidParameter(format!(
+        return Err(StageError::invalid_parameter(format!(
             "a grid unit of {unit:e} gives about {target_hexes:.3e} hexes on a domain of volume {volume:e}, \
              more than {MAX_HEXES:e}: choose a coarser scale"
         )));

@@ -13,15 +13,16 @@ use serde_json::{Value, json};
 use polycube_hard_align::VariableKind;
 use polycube_hard_align::validation::inverted_tets;
 use polycube_pipeline::{
-    Origin, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
+    Origin, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
+    StageKind, check_params,
 };
 
 use crate::aligned_problem::{AlignedProblem, domain_volume, rebuild};
-use crate::fixed_solve::canonical_gauge;
-use crate::greedy_rounding::{RoundingStats, greedy_round, round_all_at_once};
+use crate::fixed_solve::{FixedSolve, canonical_gauge};
+use crate::greedy_rounding::{RoundingStats, greedy_round};
 use crate::order_constraints::{OrderConstraints, order_constraints};
 use crate::quantized_map::{QuantizedMap, quantized_map};
-use crate::scale::{SCALE_PARAMS, Scale, choose_scale};
+use crate::scale::{SCALE_PARAMETERS, Scale, choose_scale};
 use crate::variable_block::VariableBlock;
 
 /// Everything about a state's stage II problem that does not depend on the scale.
@@ -107,18 +108,6 @@ pub fn prepare(
     })
 }
 
-/// How to round.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Method {
-    /// Greedy rounding with re-solves; `keep_order` adds the order constraints.
-    Greedy {
-        /// Keep facing planes one unit apart.
-        keep_order: bool,
-    },
-    /// Everything rounded at once from stage II's values, then one solve.
-    Plain,
-}
-
 /// A quantization at one scale.
 #[derive(Debug, Clone)]
 pub struct Outcome {
@@ -134,36 +123,54 @@ pub struct Outcome {
     pub seconds: [f64; 2],
 }
 
-/// Quantizes `prepared` at the scale `params` ask for.
+/// A way to round the problem of a [`Prepared`] (`'p`): given the grid
+/// unit and the canonical gauge, fixes every integral variable
+/// ([`Prepared::integral`]) and says what it did. [`quantize`] passes
+/// greedy rounding; a plugin passes its own to [`quantize_with`].
+pub type Rounding<'p, 'r> =
+    dyn Fn(f64, [f64; 3]) -> Result<(FixedSolve<'p>, RoundingStats), StageError> + 'r;
+
+/// Quantizes `prepared` at the scale `params` ask for by greedy rounding;
+/// `keep_order` adds the order constraints.
 pub fn quantize(
     prepared: &Prepared,
     state: &PipelineState,
     params: &Params,
-    method: Method,
+    keep_order: bool,
+    cancelled: &dyn Fn() -> Result<(), StageError>,
+) -> Result<Outcome, StageError> {
+    let constraints = if keep_order {
+        &prepared.order.constraints[..]
+    } else {
+        &[]
+    };
+    let greedy = |unit: f64, start: [f64; 3]| {
+        greedy_round(
+            &prepared.block,
+            unit,
+            start,
+            &prepared.integral,
+            constraints,
+            cancelled,
+        )
+    };
+    quantize_with(prepared, state, params, &greedy, cancelled)
+}
+
+/// Quantizes `prepared` at the scale `params` ask for with `round`, then
+/// places the interior by one solve.
+pub fn quantize_with<'p>(
+    prepared: &'p Prepared,
+    state: &PipelineState,
+    params: &Params,
+    round: &Rounding<'p, '_>,
     cancelled: &dyn Fn() -> Result<(), StageError>,
 ) -> Result<Outcome, StageError> {
     let scale = choose_scale(params, prepared.volume, &prepared.wall_gaps)?;
     let unit = scale.unit;
     let t = Instant::now();
     let start = canonical_gauge(&prepared.block, unit);
-    let (solve, stats) = match method {
-        Method::Greedy { keep_order } => {
-            let constraints = if keep_order {
-                &prepared.order.constraints[..]
-            } else {
-                &[]
-            };
-            greedy_round(
-                &prepared.block,
-                unit,
-                start,
-                &prepared.integral,
-                constraints,
-                cancelled,
-            )?
-        }
-        Method::Plain => round_all_at_once(&prepared.block, unit, start, &prepared.integral)?,
-    };
+    let (solve, stats) = round(unit, start)?;
     let t_round = t.elapsed().as_secs_f64();
     cancelled()?;
     let t = Instant::now();
@@ -179,15 +186,15 @@ pub fn quantize(
     })
 }
 
-/// The `quantization` report section.
+/// The `quantization` report section; `constrained` when the rounding kept
+/// the order constraints.
 pub fn report(
     name: &str,
-    method: Method,
+    constrained: bool,
     prepared: &Prepared,
     outcome: &Outcome,
     cached: bool,
 ) -> Value {
-    let constrained = matches!(method, Method::Greedy { keep_order: true });
     let q = &outcome.quantized;
     let s = &outcome.stats;
     let rounds = s.fixed_per_round.len();
@@ -240,17 +247,6 @@ pub fn apply(state: &PipelineState, report: Value, outcome: Outcome) -> Pipeline
     next.transitions = Some(outcome.quantized.transitions);
     next.report.insert("quantization".into(), report);
     next
-}
-
-/// Refuses parameters outside `known`.
-pub fn check_params(params: &Params, stage: &str, known: &[&str]) -> Result<(), StageError> {
-    match params.0.keys().find(|k| !known.contains(&k.as_str())) {
-        Some(unknown) => Err(StageError::InvalidParameter(format!(
-            "stage quantize ({stage}) has no parameter {unknown:?} (known: {})",
-            known.join(", ")
-        ))),
-        None => Ok(()),
-    }
 }
 
 /// What identifies the stage II problem of a state: the mesh object, the
@@ -326,6 +322,19 @@ pub struct GreedyMip;
 /// The name of [`GreedyMip`].
 pub const GREEDY_MIP: &str = "greedy-mip";
 
+/// The parameters of [`GreedyMip`]: the scale's, and `keep_order`.
+pub const GREEDY_MIP_PARAMETERS: [ParamSpec; 4] = [
+    SCALE_PARAMETERS[0],
+    SCALE_PARAMETERS[1],
+    SCALE_PARAMETERS[2],
+    ParamSpec::new(
+        "keep_order",
+        ParamType::Bool,
+        "true",
+        "keep facing planes and polycube edges at least one unit apart",
+    ),
+];
+
 impl Stage for GreedyMip {
     fn info(&self) -> StageInfo {
         StageInfo {
@@ -336,22 +345,25 @@ impl Stage for GreedyMip {
         }
     }
 
+    fn parameters(&self) -> Option<&'static [ParamSpec]> {
+        Some(&GREEDY_MIP_PARAMETERS)
+    }
+
     fn run(
         &self,
         state: &PipelineState,
         params: &Params,
         ctx: &mut RunContext,
     ) -> Result<PipelineState, StageError> {
-        let mut known = SCALE_PARAMS.to_vec();
-        known.push("keep_order");
-        check_params(params, GREEDY_MIP, &known)?;
+        check_params(self, params)?;
         let keep_order = params.bool("keep_order", true)?;
         ctx.progress(Some(0.0), "preparing quantization");
         let (prepared, cached) = prepare_cached(state, ctx)?;
         ctx.progress(Some(0.3), "greedy rounding");
-        let method = Method::Greedy { keep_order };
-        let outcome = quantize(&prepared, state, params, method, &|| ctx.check_cancelled())?;
-        let section = report(GREEDY_MIP, method, &prepared, &outcome, cached);
+        let outcome = quantize(&prepared, state, params, keep_order, &|| {
+            ctx.check_cancelled()
+        })?;
+        let section = report(GREEDY_MIP, keep_order, &prepared, &outcome, cached);
         ctx.progress(Some(1.0), "quantized");
         Ok(apply(state, section, outcome))
     }

@@ -156,9 +156,7 @@ fn diagnose(state: &PipelineState) {
         let t = tets[0];
         let cvs: Vec<usize> = conn.facets[f]
             .iter()
-            .map(|&v| {
-                cut.chart.tet_vertices[t][mesh.tets()[t].iter().position(|&u| u == v).unwrap()]
-            })
+            .map(|&v| cut.chart.corner(mesh.tets(), t, v))
             .collect();
         if common_plane(&cvs) {
             flat_facets += 1;

@@ -66,13 +66,11 @@ impl FacetElements {
                 .copied()
                 .flatten()
                 .ok_or_else(|| format!("boundary facet {b} has no label"))?;
-            let tet = mesh.tets()[facet.tet];
             let mut corners = [0; 3];
-            for (k, v) in facet.vertices.iter().enumerate() {
-                let local = tet.iter().position(|u| u == v).ok_or_else(|| {
+            for (k, &v) in facet.vertices.iter().enumerate() {
+                corners[k] = chart.try_corner(mesh.tets(), facet.tet, v).ok_or_else(|| {
                     format!("boundary facet {b} has a vertex its tet does not hold")
                 })?;
-                corners[k] = chart.tet_vertices[facet.tet][local];
             }
             let d = axis.dimension();
             if !shares_pinned_value(reduced, &corners, d) {
@@ -211,10 +209,9 @@ pub fn folded_boundary_facets(
             let Some(axis) = labels.get(*b).copied().flatten() else {
                 return false;
             };
-            let tet = mesh.tets()[facet.tet];
             let p = facet.vertices.map(|v| {
-                let local = tet.iter().position(|&u| u == v).unwrap_or(0);
-                map[chart.tet_vertices[facet.tet][local]]
+                let c = chart.try_corner(mesh.tets(), facet.tet, v);
+                map[c.unwrap_or(chart.tet_vertices[facet.tet][0])]
             });
             !(signed_area(&p, &axis_vector(axis)) > 0.0)
         })

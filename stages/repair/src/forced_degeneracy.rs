@@ -77,8 +77,9 @@ pub fn forced_degeneracy(mesh: &TetMesh, cut: &Cut, reduced: &ReducedMap) -> For
             continue;
         }
         let corners = conn.facets[f].map(|v| {
-            let k = mesh.tets()[a].iter().position(|&u| u == v).unwrap_or(0);
-            chart.tet_vertices[a][k]
+            chart
+                .try_corner(mesh.tets(), a, v)
+                .unwrap_or(chart.tet_vertices[a][0])
         });
         if share_a_plane(reduced, &corners) {
             out.flat_facets += 1;

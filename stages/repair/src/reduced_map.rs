@@ -78,15 +78,16 @@ impl ReducedMap {
                     facet.facet
                 )
             })?;
-            let tet = mesh.tets()[facet.tet];
             for v in facet.vertices {
-                let k = tet.iter().position(|&u| u == v).ok_or_else(|| {
-                    format!(
-                        "boundary facet {b} has vertex {v} that its tet {} does not contain",
-                        facet.tet
-                    )
-                })?;
-                let c = cut.chart.tet_vertices[facet.tet][k];
+                let c = cut
+                    .chart
+                    .try_corner(mesh.tets(), facet.tet, v)
+                    .ok_or_else(|| {
+                        format!(
+                            "boundary facet {b} has vertex {v} that its tet {} does not contain",
+                            facet.tet
+                        )
+                    })?;
                 let group = gluing.group_of[c];
                 let source = gluing.coordinate_source(c, axis.dimension());
                 if !fixed[group][source.source] {

@@ -7,7 +7,8 @@ use std::time::Instant;
 
 use polycube_mesh::Vec3;
 use polycube_pipeline::{
-    Origin, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
+    Origin, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
+    StageKind,
 };
 
 use crate::boundary_orientation::{FacetElements, folded_boundary_facets};
@@ -119,32 +120,16 @@ impl RepairOutcome {
 /// Reads the stage parameters.
 pub fn options_from_params(params: &Params) -> Result<UntangleOptions, StageError> {
     let defaults = UntangleOptions::default();
-    const KNOWN: [&str; 9] = [
-        "allow_inverted",
-        "max_iterations",
-        "inner_iterations",
-        "lambda",
-        "tolerance",
-        "memory",
-        "stop_when_injective",
-        "reference",
-        "patience",
-    ];
-    if let Some(unknown) = params.0.keys().find(|k| !KNOWN.contains(&k.as_str())) {
-        return Err(StageError::InvalidParameter(format!(
-            "repair has no parameter {unknown:?} (known: {})",
-            KNOWN.join(", ")
-        )));
-    }
+    params.check_known(&FoldoverFree.info(), &PARAMETERS)?;
     let lambda = params.f64("lambda", defaults.lambda)?;
     if !(0.0..=1.0).contains(&lambda) {
-        return Err(StageError::InvalidParameter(format!(
+        return Err(StageError::invalid_parameter(format!(
             "lambda = {lambda} must lie in [0, 1]"
         )));
     }
     let tolerance = params.f64("tolerance", defaults.tolerance)?;
     if !(tolerance >= 0.0) {
-        return Err(StageError::InvalidParameter(format!(
+        return Err(StageError::invalid_parameter(format!(
             "tolerance = {tolerance} must not be negative"
         )));
     }
@@ -152,7 +137,7 @@ pub fn options_from_params(params: &Params) -> Result<UntangleOptions, StageErro
         None | Some("input") => Reference::Input,
         Some("regular") => Reference::Regular,
         Some(other) => {
-            return Err(StageError::InvalidParameter(format!(
+            return Err(StageError::invalid_parameter(format!(
                 "reference = {other:?}: expected \"input\" or \"regular\""
             )));
         }
@@ -180,18 +165,12 @@ pub fn repair(
     progress: &dyn Fn(&UntangleStatus),
 ) -> Result<RepairOutcome, StageError> {
     let start = Instant::now();
-    let need = |what: &str| {
-        StageError::Precondition(format!("stage repair needs {what}: run Quantize first"))
-    };
+    let stage = StageKind::Repair;
     let mesh = state.mesh.mesh();
-    let cut = state.cut.as_deref().ok_or_else(|| need("a cut"))?;
-    let map = state.map.as_deref().ok_or_else(|| need("a map"))?;
-    let labels = state.labels.as_deref().ok_or_else(|| need("labels"))?;
-    let transitions = match state.transitions.as_deref() {
-        Some(t) => t,
-        None if cut.patch_count == 0 => &[],
-        None => return Err(need("transitions")),
-    };
+    let cut = state.require_cut(stage)?;
+    let map = state.require_map(stage, "a map")?;
+    let labels = state.require_labels(stage)?;
+    let transitions = state.require_transitions(stage, cut)?;
     let reduced =
         ReducedMap::new(mesh, cut, transitions, labels, map).map_err(StageError::Failed)?;
     let volume = cut.chart.mapped_volume(map);
@@ -309,6 +288,19 @@ pub fn repair(
     })
 }
 
+/// The parameters of [`FoldoverFree`].
+pub const PARAMETERS: [ParamSpec; 9] = [
+    ParamSpec::new("allow_inverted", ParamType::Bool, "false", "hand on a map that stays inverted instead of failing"),
+    ParamSpec::new("max_iterations", ParamType::Unsigned, "20000", "L-BFGS iterations in total at most"),
+    ParamSpec::new("inner_iterations", ParamType::Unsigned, "20", "L-BFGS iterations per value of eps at most"),
+    ParamSpec::new("lambda", ParamType::Float, "0.0078125", "weight of the volume term against the shape term, in [0, 1]"),
+    ParamSpec::new("tolerance", ParamType::Float, "1e-5", "converged once a minimization lowers the energy by less than this fraction"),
+    ParamSpec::new("memory", ParamType::Unsigned, "10", "L-BFGS correction pairs"),
+    ParamSpec::new("stop_when_injective", ParamType::Bool, "false", "stop as soon as no tet is inverted"),
+    ParamSpec::new("reference", ParamType::Choice(&["input", "regular"]), "input", "the reference tets"),
+    ParamSpec::new("patience", ParamType::Unsigned, "50", "values of eps in a row without fewer inverted tets before giving up"),
+];
+
 impl Stage for FoldoverFree {
     fn info(&self) -> StageInfo {
         StageInfo {
@@ -317,6 +309,10 @@ impl Stage for FoldoverFree {
             version: env!("CARGO_PKG_VERSION").into(),
             origin: Origin::Builtin,
         }
+    }
+
+    fn parameters(&self) -> Option<&'static [ParamSpec]> {
+        Some(&PARAMETERS)
     }
 
     fn run(

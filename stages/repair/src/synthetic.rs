@@ -57,11 +57,7 @@ pub fn labels_from_map(state: &PipelineState, map: &[Vec3]) -> Vec<Option<Axis>>
         .boundary
         .iter()
         .map(|b| {
-            let tet = mesh.tets()[b.tet];
-            let chart = |v: usize| {
-                map[cut.chart.tet_vertices[b.tet]
-                    [tet.iter().position(|&u| u == v).expect("corner")]]
-            };
+            let chart = |v: usize| map[cut.chart.corner(mesh.tets(), b.tet, v)];
             let [p, q, r] = b.vertices.map(chart);
             Some(Axis::closest(&(q - p).cross(&(r - p))))
         })
@@ -227,12 +223,7 @@ pub fn unrolled_torus_state(
         }
         let v = m.conn().facets[f][0];
         let [from, to] = cut.sides[i];
-        let copy = |t: usize| {
-            m.tets()[t]
-                .iter()
-                .position(|&u| u == v)
-                .map(|k| chart.tet_vertices[t][k])
-        };
+        let copy = |t: usize| chart.try_corner(m.tets(), t, v);
         let (Some(a), Some(b)) = (copy(from), copy(to)) else {
             return Err(format!("cut facet {f} is not a facet of its side tets"));
         };

@@ -42,13 +42,7 @@ impl BoundaryChart {
             .boundary
             .iter()
             .map(|b| {
-                b.vertices.map(|v| {
-                    let k = tets[b.tet]
-                        .iter()
-                        .position(|&w| w == v)
-                        .expect("facet vertex in its tet");
-                    chart.tet_vertices[b.tet][k]
-                })
+                b.vertices.map(|v| chart.corner(tets, b.tet, v))
             })
             .collect();
         let mut by_edge: HashMap<(usize, usize), Vec<(usize, usize)>> =

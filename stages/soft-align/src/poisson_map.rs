@@ -41,7 +41,7 @@ impl PoissonSystem {
     pub fn new(mesh: &TetMesh, chart: &Chart) -> Result<Self, StageError> {
         let n = chart.vertex_count();
         if chart.tet_vertices.len() != mesh.tet_count() {
-            return Err(StageError::Precondition(format!(
+            return Err(StageError::precondition(format!(
                 "the chart has {} tets but the mesh {}",
                 chart.tet_vertices.len(),
                 mesh.tet_count()
@@ -57,7 +57,7 @@ impl PoissonSystem {
             for a in 0..4 {
                 for b in 0..4 {
                     if cv[a] >= n {
-                        return Err(StageError::Precondition(format!(
+                        return Err(StageError::precondition(format!(
                             "chart vertex {} out of range",
                             cv[a]
                         )));

@@ -1,9 +1,34 @@
 //! The parameters of the stage I stages, read from the pipeline's string
 //! parameters with [`RoundingParams::default`] for anything not given.
 
-use polycube_pipeline::{Params, StageError};
+use polycube_pipeline::{ParamSpec, ParamType, Params, StageError};
 
 use crate::successive_rounding::{FieldSolver, RoundingParams};
+
+/// The parameters both stage I stages take (`quaternion_field` and
+/// `rounding` read the same [`RoundingParams`]).
+pub const ROUNDING_PARAMETERS: [ParamSpec; 20] = [
+    ParamSpec::new("omega", ParamType::Float, "10", "alignment penalty (Sec. 5.2)"),
+    ParamSpec::new("recheck", ParamType::Bool, "true", "re-check labels fixed earlier every iteration"),
+    ParamSpec::new("max_label_changes", ParamType::Unsigned, "3", "how often re-checking may change one facet's label"),
+    ParamSpec::new("max_steps", ParamType::Unsigned, "0", "iterations per call (0: to completion)"),
+    ParamSpec::new("reach", ParamType::Float, "0.05", "geodesic reach of each iteration beyond the front, relative"),
+    ParamSpec::new("tie_angle", ParamType::Float, "5", "degrees within which the neighbours' label wins"),
+    ParamSpec::new("ring_normals", ParamType::Bool, "true", "label front facets by their ring's normal under f"),
+    ParamSpec::new("cure_islands", ParamType::Bool, "true", "relabel facets no labelled neighbour agrees with"),
+    ParamSpec::new("unit", ParamType::Bool, "true", "a unit quaternion per tet rather than the relaxed eigenvector"),
+    ParamSpec::new("solver", ParamType::Choice(&["auto", "exact", "scalar", "multigrid"]), "auto (multigrid)", "how the linear algebra is done"),
+    ParamSpec::new("shift", ParamType::Float, "1e-9", "the shift of M + s I, relative to M's norm bound"),
+    ParamSpec::new("tolerance", ParamType::Float, "1e-9", "relaxed field: the eigensolver's relative residual"),
+    ParamSpec::new("max_solver_iterations", ParamType::Unsigned, "500", "relaxed field: eigensolver iterations per solve"),
+    ParamSpec::new("angle_tolerance", ParamType::Float, "3e-3", "unit field: stop once no rotation moves more (radians)"),
+    ParamSpec::new("max_unit_iterations", ParamType::Unsigned, "50", "unit field: iterations per solve"),
+    ParamSpec::new("anderson_memory", ParamType::Unsigned, "5", "unit field: Anderson acceleration memory (0: none)"),
+    ParamSpec::new("inner_iterations", ParamType::Unsigned, "2", "unit field: CG iterations per unit iteration"),
+    ParamSpec::new("inner_tolerance", ParamType::Float, "1e-3", "unit field: relative residual ending an inner solve"),
+    ParamSpec::new("refactor_every", ParamType::Unsigned, "1", "multigrid: solves per hierarchy"),
+    ParamSpec::new("refactor_iterations", ParamType::Unsigned, "30", "multigrid: rebuild early above this many inner iterations"),
+];
 
 /// Reads the parameters of stage I; every bad value is an
 /// [`StageError::InvalidParameter`] naming it.
@@ -12,7 +37,7 @@ pub fn rounding_params(params: &Params) -> Result<RoundingParams, StageError> {
     let solver = match params.0.get("solver").map(String::as_str) {
         None | Some("auto") => d.solver,
         Some(name) => FieldSolver::from_name(name).ok_or_else(|| {
-            StageError::InvalidParameter(format!(
+            StageError::invalid_parameter(format!(
                 "solver = {name:?}: expected \"auto\", \"exact\", \"scalar\" or \"multigrid\""
             ))
         })?,
@@ -50,19 +75,19 @@ pub fn rounding_params(params: &Params) -> Result<RoundingParams, StageError> {
     ];
     for (name, value) in positive {
         if !(value > 0.0 && value.is_finite()) {
-            return Err(StageError::InvalidParameter(format!(
+            return Err(StageError::invalid_parameter(format!(
                 "{name} = {value} must be positive"
             )));
         }
     }
     if !(p.reach >= 0.0 && p.reach.is_finite()) {
-        return Err(StageError::InvalidParameter(format!(
+        return Err(StageError::invalid_parameter(format!(
             "reach = {} must not be negative",
             p.reach
         )));
     }
     if !(p.tie_angle >= 0.0 && p.tie_angle < 90.0) {
-        return Err(StageError::InvalidParameter(format!(
+        return Err(StageError::invalid_parameter(format!(
             "tie_angle = {} must lie in [0, 90) degrees",
             p.tie_angle
         )));
@@ -73,7 +98,7 @@ pub fn rounding_params(params: &Params) -> Result<RoundingParams, StageError> {
         ("inner_iterations", p.inner_iterations),
     ] {
         if value == 0 {
-            return Err(StageError::InvalidParameter(format!(
+            return Err(StageError::invalid_parameter(format!(
                 "{name} must be at least 1"
             )));
         }

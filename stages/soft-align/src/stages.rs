@@ -11,8 +11,8 @@ use serde_json::{Value, json};
 use polycube_mesh::PreparedMesh;
 use polycube_pipeline::labeling::{label_counts, state_label_structure};
 use polycube_pipeline::{
-    Cut, Origin, Params, PipelineState, RoundingProgress, RunContext, Stage, StageError, StageInfo,
-    StageKind,
+    Cut, Origin, ParamSpec, Params, PipelineState, RoundingProgress, RunContext, Stage, StageError,
+    StageInfo, StageKind, check_params,
 };
 
 use crate::quaternion::IDENTITY;
@@ -52,7 +52,7 @@ fn workspace(
         }
     }
     if state.cut.is_none() && state.mesh.topology.genus() > 0 {
-        return Err(StageError::Precondition(format!(
+        return Err(StageError::precondition(format!(
             "the mesh has genus {} and needs a cut first: run Cut",
             state.mesh.topology.genus()
         )));
@@ -68,7 +68,7 @@ fn workspace(
     Ok((ws, false))
 }
 
-pub use crate::stage_params::rounding_params;
+pub use crate::stage_params::{ROUNDING_PARAMETERS, rounding_params};
 
 fn stats_from_report(report: Option<&Value>) -> SolveStats {
     let get = |k: &str| {
@@ -143,6 +143,10 @@ impl Stage for IntrinsicField {
         }
     }
 
+    fn parameters(&self) -> Option<&'static [ParamSpec]> {
+        Some(&ROUNDING_PARAMETERS)
+    }
+
     fn run(
         &self,
         state: &PipelineState,
@@ -150,6 +154,7 @@ impl Stage for IntrinsicField {
         ctx: &mut RunContext,
     ) -> Result<PipelineState, StageError> {
         let tets = state.mesh.mesh().tet_count();
+        check_params(self, params)?;
         let p = rounding_params(params)?;
         let (ws, _) = workspace(state, ctx)?;
         let mut stats = SolveStats {
@@ -194,6 +199,10 @@ impl Stage for SuccessiveRounding {
         }
     }
 
+    fn parameters(&self) -> Option<&'static [ParamSpec]> {
+        Some(&ROUNDING_PARAMETERS)
+    }
+
     fn run(
         &self,
         state: &PipelineState,
@@ -202,6 +211,7 @@ impl Stage for SuccessiveRounding {
     ) -> Result<PipelineState, StageError> {
         let started = Instant::now();
         let tets = state.mesh.mesh().tet_count();
+        check_params(self, params)?;
         let p = rounding_params(params)?;
         let (ws, _) = workspace(state, ctx)?;
         let nb = ws.boundary.len();

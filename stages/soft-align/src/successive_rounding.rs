@@ -148,8 +148,8 @@ impl Workspace {
         let chart: &Chart = match cut {
             Some(c) if !c.chart.tet_vertices.is_empty() => &c.chart,
             Some(c) if !c.cut_facets.is_empty() => {
-                return Err(StageError::Precondition(
-                    "the cut has cut facets but no chart".into(),
+                return Err(StageError::precondition(
+                    "the cut has cut facets but no chart",
                 ));
             }
             _ => {
@@ -159,8 +159,8 @@ impl Workspace {
         };
         let conn = tm.conn();
         if conn.boundary.is_empty() {
-            return Err(StageError::Precondition(
-                "the mesh has no boundary facets to label".into(),
+            return Err(StageError::precondition(
+                "the mesh has no boundary facets to label",
             ));
         }
         let graph = FieldGraph::new(tm, cut);
@@ -248,7 +248,7 @@ pub fn rounding_step(
 ) -> Result<StepOutcome, StageError> {
     let nb = ws.boundary.len();
     if state.labels.len() != nb || state.label_changes.len() != nb {
-        return Err(StageError::Precondition(format!(
+        return Err(StageError::precondition(format!(
             "labels for {} facets, but the mesh has {nb} boundary facets",
             state.labels.len()
         )));

@@ -18,9 +18,10 @@
 use std::sync::Mutex;
 
 use polycube_mesh::{RawMesh, SurfaceMesh, Vec3, union_find::UnionFind};
-use polycube_pipeline::tetrahedralize::{SIZE_PARAMS, filled, pass_tet_input, tet_size};
+use polycube_pipeline::tetrahedralize::{SIZE_PARAMETERS, filled, pass_tet_input, tet_size};
 use polycube_pipeline::{
-    Origin, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
+    Origin, ParamSpec, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
+    check_params,
 };
 use serde_json::json;
 
@@ -47,8 +48,13 @@ impl Stage for Tetgen {
             kind: StageKind::Tetrahedralize,
             name: NAME.into(),
             version: env!("CARGO_PKG_VERSION").into(),
-            origin: Origin::Builtin,
+            // The host replaces this with the library's path when it loads it.
+            origin: Origin::Plugin(env!("CARGO_PKG_NAME").into()),
         }
+    }
+
+    fn parameters(&self) -> Option<&'static [ParamSpec]> {
+        Some(&SIZE_PARAMETERS)
     }
 
     fn run(
@@ -57,17 +63,12 @@ impl Stage for Tetgen {
         params: &Params,
         ctx: &mut RunContext,
     ) -> Result<PipelineState, StageError> {
-        if let Some(unknown) = params.0.keys().find(|k| !SIZE_PARAMS.contains(&k.as_str())) {
-            return Err(StageError::InvalidParameter(format!(
-                "stage tetrahedralize ({NAME}) has no parameter {unknown:?}; it takes {}",
-                SIZE_PARAMS.join(", ")
-            )));
-        }
+        check_params(self, params)?;
         if let Some(next) = pass_tet_input(state, NAME) {
             return Ok(next);
         }
         let surface = state.surface.as_deref().ok_or_else(|| {
-            StageError::Precondition("the state holds neither tets nor a surface".into())
+            StageError::precondition("the state holds neither tets nor a surface")
         })?;
         let size = tet_size(surface, params)?;
         ctx.progress(
