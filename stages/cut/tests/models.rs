@@ -1,13 +1,13 @@
 //! The cut on the shared models: genus-0 models get no cut, every chart is
 //! simply connected, and patches and complex edges are consistent.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use polycube_cut::{chart_boundary_surfaces, compute_cut};
 use polycube_mesh::{NONE, PreparedMesh, io::read_path};
 
 fn models() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/models");
+    let dir = polycube_testkit::models_dir();
     if dir.is_dir() {
         Some(dir)
     } else {

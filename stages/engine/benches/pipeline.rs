@@ -18,10 +18,7 @@ use std::time::{Duration, Instant};
 use polycube_pipeline::{PipelineState, StageKind};
 
 fn main() {
-    let shared = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ));
+    let shared = polycube_testkit::models_dir();
     let limit: f64 = std::env::var("PIPELINE_LIMIT_S")
         .ok()
         .and_then(|v| v.parse().ok())

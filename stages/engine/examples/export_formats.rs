@@ -59,10 +59,7 @@ fn mesh_output<'a>(
 fn main() {
     let mut models: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();
     if models.is_empty() {
-        models.push(PathBuf::from(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../../shared/models/bench/cube-50k.mesh"
-        )));
+        models.push(polycube_testkit::models_dir().join("bench/cube-50k.mesh"));
     }
     let registry = polycube_engine::builtin_registry();
     for path in models {

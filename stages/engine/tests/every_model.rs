@@ -45,10 +45,7 @@ const CAD: [&str; 6] = [
 ];
 
 fn models_dir() -> PathBuf {
-    PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ))
+    polycube_testkit::models_dir()
 }
 
 /// What the written file shows, counted without the report.

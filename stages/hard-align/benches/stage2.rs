@@ -36,10 +36,7 @@ use polycube_soft_align::successive_rounding::{
 
 fn main() {
     let small = std::env::var("STAGE2_MODELS").is_ok_and(|v| v == "small");
-    let models = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ));
+    let models = polycube_testkit::models_dir();
     let dir = if small { models } else { models.join("bench") };
     if !dir.exists() {
         eprintln!("skipping: {} is missing", dir.display());

@@ -12,10 +12,7 @@ use crate::stage::{HardAlignOptions, HardAlignResult, hard_align};
 use crate::transitions::{cut_edge_compositions, round_transitions};
 
 fn models() -> PathBuf {
-    PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ))
+    polycube_testkit::models_dir()
 }
 
 /// The state after a cut and an extrinsic labelling with the identity field

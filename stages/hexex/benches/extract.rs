@@ -5,19 +5,15 @@
 //!
 //! Run with `cargo bench -p polycube-hexex --bench extract`.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use polycube_hexex::synthetic::{axial_unrolling, map_of_positions, unrolled_map};
+use polycube_testkit::synthetic::{axial_unrolling, map_of_positions, unrolled_map};
 use polycube_hexex::{ExtractOptions, extract_hex, quality_report};
 use polycube_mesh::PreparedMesh;
 
 fn main() {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models/bench"
-    ));
+    let dir = polycube_testkit::bench_dir();
     if !dir.exists() {
         eprintln!("skipping: {} is missing", dir.display());
         return;

@@ -23,7 +23,6 @@ pub mod hex_cells;
 pub mod histogram;
 pub mod quality_report;
 pub mod stage;
-pub mod synthetic;
 pub mod tet_charts;
 pub mod write;
 

@@ -8,7 +8,7 @@ mod common;
 
 use common::{model, models_dir, state};
 use polycube_cut::compute_cut;
-use polycube_hexex::synthetic::map_of_positions;
+use polycube_testkit::synthetic::map_of_positions;
 use polycube_hexex::{ExtractOptions, extract_and_report};
 use polycube_mesh::Vec3;
 use polycube_pipeline::{CubeRotation, Transition};

@@ -15,17 +15,7 @@ use polycube_pipeline::{
 };
 
 fn model(name: &str) -> Option<PathBuf> {
-    let path = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ))
-    .join(format!("{name}.mesh"));
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!("skipping: {} is missing", path.display());
-        None
-    }
+    polycube_testkit::model_path(&format!("{name}.mesh"))
 }
 
 fn run(

@@ -19,6 +19,7 @@ use polycube_mesh::{NONE, TetMesh};
 
 use crate::axis::Axis;
 use crate::cube_rotation::CubeRotation;
+use crate::quaternion::rotation_matrix;
 use crate::state::{Cut, PipelineState};
 
 /// Patches, corners and edges of a labelling.
@@ -61,27 +62,6 @@ pub fn label_counts(labels: &[Option<Axis>]) -> Value {
     v
 }
 
-/// The rotation matrix of quaternion `(w, x, y, z)`, normalised first.
-fn quaternion_matrix(q: &[f64; 4]) -> Matrix3<f64> {
-    let n = q.iter().map(|c| c * c).sum::<f64>().sqrt();
-    let [w, x, y, z] = if n > 0.0 {
-        q.map(|c| c / n)
-    } else {
-        [1.0, 0.0, 0.0, 0.0]
-    };
-    Matrix3::new(
-        1.0 - 2.0 * (y * y + z * z),
-        2.0 * (x * y - w * z),
-        2.0 * (x * z + w * y),
-        2.0 * (x * y + w * z),
-        1.0 - 2.0 * (x * x + z * z),
-        2.0 * (y * z - w * x),
-        2.0 * (x * z - w * y),
-        2.0 * (y * z + w * x),
-        1.0 - 2.0 * (x * x + y * y),
-    )
-}
-
 /// Estimates each cut patch's transition rotation from a rotation field:
 /// across a cut facet `R_to ~ Phi R_from`, so `Phi` is `R_to R_from^T`
 /// averaged over the patch and rounded to the nearest cube rotation. This
@@ -90,7 +70,7 @@ pub fn patch_rotations_from_field(cut: &Cut, quaternions: &[[f64; 4]]) -> Vec<Cu
     let mut sums = vec![Matrix3::<f64>::zeros(); cut.patch_count];
     for (i, &[from, to]) in cut.sides.iter().enumerate() {
         if let (Some(qf), Some(qt)) = (quaternions.get(from), quaternions.get(to)) {
-            sums[cut.patch_of[i]] += quaternion_matrix(qt) * quaternion_matrix(qf).transpose();
+            sums[cut.patch_of[i]] += rotation_matrix(qt) * rotation_matrix(qf).transpose();
         }
     }
     sums.iter().map(CubeRotation::nearest).collect()

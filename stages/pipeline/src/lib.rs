@@ -6,6 +6,7 @@ pub mod axis;
 pub mod error;
 pub mod cube_rotation;
 pub mod labeling;
+pub mod quaternion;
 pub mod registry;
 pub mod runner;
 pub mod stage;

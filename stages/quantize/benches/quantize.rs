@@ -23,10 +23,7 @@ use polycube_pipeline::{
 };
 
 fn main() {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models/bench"
-    ));
+    let dir = polycube_testkit::bench_dir();
     if !dir.exists() {
         eprintln!("skipping: {} is missing", dir.display());
         return;

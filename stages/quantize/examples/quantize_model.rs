@@ -4,7 +4,6 @@
 //! MODEL.mesh [key=value ...]` (paths relative to the shared models folder;
 //! parameters go to the quantize stage; `scales=a,b,c` runs each scale).
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -30,10 +29,7 @@ fn run(stage: &dyn Stage, state: &PipelineState, params: &Params) -> PipelineSta
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let models = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ));
+    let models = polycube_testkit::models_dir();
     let params = Params(
         args.iter()
             .filter_map(|a| a.split_once('='))

@@ -23,7 +23,6 @@
 //! seconds of the repair alone with CPU ns per tet and evaluation (the
 //! machine is shared, so wall time also counts other work).
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -73,10 +72,7 @@ fn edge_length(state: &PipelineState) -> f64 {
 }
 
 fn main() {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models/bench"
-    ));
+    let dir = polycube_testkit::bench_dir();
     if !dir.exists() {
         eprintln!("skipping: {} is missing", dir.display());
         return;

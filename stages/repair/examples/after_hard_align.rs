@@ -19,10 +19,7 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let bench = args.iter().any(|a| a == "--bench");
     let wanted: Vec<&String> = args.iter().filter(|a| !a.starts_with('-')).collect();
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ));
+    let dir = polycube_testkit::models_dir();
     let dir = if bench { dir.join("bench") } else { dir };
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .expect("models")

@@ -5,7 +5,6 @@
 //!
 //! Run with `cargo run --release -p polycube-repair --example repair_then_extract [-- --bench]`.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use polycube_hexex::{ExtractOptions, extract_and_report};
@@ -15,10 +14,7 @@ use polycube_repair::synthetic::{perturb_interior, scaled_identity_state};
 
 fn main() {
     let bench = std::env::args().any(|a| a == "--bench");
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ));
+    let dir = polycube_testkit::models_dir();
     let path = if bench {
         dir.join("bench/cube-50k.mesh")
     } else {

@@ -2,7 +2,6 @@
 //! (a polycube map already) and a torus unrolled with a quarter twist across
 //! its cut, their interior vertices shaken until many tets invert.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
@@ -21,15 +20,7 @@ use crate::synthetic::{
 };
 
 fn model(name: &str) -> Option<(Arc<PreparedMesh>, polycube_pipeline::Cut)> {
-    let path = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ))
-    .join(name);
-    if !path.exists() {
-        eprintln!("skipping: {} is missing", path.display());
-        return None;
-    }
+    let path = polycube_testkit::model_path(name)?;
     let raw = polycube_mesh::io::read_path(&path).expect("model reads");
     let mesh = Arc::new(PreparedMesh::prepare(&raw).expect("model validates"));
     let cut = polycube_cut::compute_cut(mesh.mesh()).expect("cut");
@@ -42,11 +33,7 @@ fn model(name: &str) -> Option<(Arc<PreparedMesh>, polycube_pipeline::Cut)> {
 /// force flat.
 fn model_with_chords(name: &str) -> Option<(Arc<PreparedMesh>, polycube_pipeline::Cut)> {
     let (prepared, _) = model(name)?;
-    let path = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ))
-    .join(name);
+    let path = polycube_testkit::models_dir().join(name);
     let raw = polycube_mesh::io::read_path(&path).expect("model reads");
     let input = polycube_mesh::TetMesh::from_raw(&raw).expect("model validates");
     let split = polycube_mesh::split_boundary_tets(&input.mesh);

@@ -8,7 +8,7 @@
 //! `q_e(alpha) * q_{n->e}` (equivalently `q_{n->e} * q_n(alpha)`), i.e. the
 //! image of `q_e(alpha)` under *right* multiplication by `q_{n->e}`.
 
-use nalgebra::{Matrix3, Matrix4};
+use nalgebra::Matrix4;
 use polycube_mesh::Vec3;
 use polycube_pipeline::Axis;
 
@@ -56,21 +56,9 @@ pub fn pure(v: &Vec3) -> Quat {
     [0.0, v.x, v.y, v.z]
 }
 
-/// The rotation matrix of `q`, normalized first.
-pub fn rotation_matrix(q: &Quat) -> Matrix3<f64> {
-    let [w, x, y, z] = normalized(q);
-    Matrix3::new(
-        1.0 - 2.0 * (y * y + z * z),
-        2.0 * (x * y - w * z),
-        2.0 * (x * z + w * y),
-        2.0 * (x * y + w * z),
-        1.0 - 2.0 * (x * x + z * z),
-        2.0 * (y * z - w * x),
-        2.0 * (x * z - w * y),
-        2.0 * (y * z + w * x),
-        1.0 - 2.0 * (x * x + y * y),
-    )
-}
+/// The rotation matrix of `q`, normalized first (the pipeline's, which
+/// the stages after stage I use too).
+pub use polycube_pipeline::quaternion::rotation_matrix;
 
 /// `R(q) v` for a unit quaternion.
 pub fn rotate(q: &Quat, v: &Vec3) -> Vec3 {

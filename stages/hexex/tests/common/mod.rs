@@ -12,10 +12,7 @@ use polycube_pipeline::{Cut, PipelineState, StageKind, Transition};
 
 /// The shared models folder, or `None` (with a note) when it is missing.
 pub fn models_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ));
+    let dir = polycube_testkit::models_dir();
     if dir.is_dir() {
         Some(dir)
     } else {

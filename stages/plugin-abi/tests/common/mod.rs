@@ -68,15 +68,7 @@ pub fn library(package: &str) -> PathBuf {
 
 /// A shared test model, or `None` (with a note) when the folder is missing.
 pub fn model(name: &str) -> Option<PipelineState> {
-    let path = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ))
-    .join(name);
-    if !path.exists() {
-        eprintln!("skipping: {} is missing", path.display());
-        return None;
-    }
+    let path = polycube_testkit::model_path(name)?;
     let raw = polycube_mesh::io::read_path(&path).unwrap_or_else(|e| panic!("{e}"));
     let mesh = PreparedMesh::prepare(&raw).unwrap_or_else(|e| panic!("{e}"));
     Some(PipelineState::new(Arc::new(mesh)))

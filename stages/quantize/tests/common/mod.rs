@@ -15,10 +15,7 @@ use polycube_pipeline::{
 
 /// The shared models folder, relative to this crate.
 pub fn models_dir() -> PathBuf {
-    PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ))
+    polycube_testkit::models_dir()
 }
 
 /// A model's raw mesh, or `None` (with a note) when the folder is missing.

@@ -16,10 +16,7 @@ use polycube_soft_align::{IntrinsicField, SuccessiveRounding};
 
 /// The shared models folder, relative to this crate.
 pub fn models_dir() -> PathBuf {
-    PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ))
+    polycube_testkit::models_dir()
 }
 
 /// Reads and prepares a model, or `None` (with a note) when the folder is missing.
