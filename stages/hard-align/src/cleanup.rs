@@ -84,10 +84,7 @@ pub fn clean_up(
     let corners: Vec<[usize; 3]> = conn
         .boundary
         .iter()
-        .map(|b| {
-            b.vertices
-                .map(|v| cut.chart.corner(mesh.tets(), b.tet, v))
-        })
+        .map(|b| b.vertices.map(|v| cut.chart.corner(mesh.tets(), b.tet, v)))
         .collect();
     let mut normals = Vec::with_capacity(corners.len());
     let mut areas = Vec::with_capacity(corners.len());

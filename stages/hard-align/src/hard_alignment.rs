@@ -186,8 +186,7 @@ impl AlignmentSystem {
                 }
             }
         }
-        let chart_vertex =
-            |t: usize, v: usize| chart.corner(mesh.tets(), t, v);
+        let chart_vertex = |t: usize, v: usize| chart.corner(mesh.tets(), t, v);
         for (b, facet) in conn.boundary.iter().enumerate() {
             let d = labels[b].dimension();
             let c = facet.vertices.map(|v| chart_vertex(facet.tet, v));

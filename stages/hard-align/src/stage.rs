@@ -238,9 +238,10 @@ pub fn align(
     cancelled: &dyn Fn() -> Result<(), StageError>,
 ) -> Result<HardAlignResult, StageError> {
     let mesh = state.mesh.mesh();
-    let cut = state.cut.as_deref().ok_or_else(|| {
-        StageError::precondition("stage hard_align needs a cut: run Cut first")
-    })?;
+    let cut = state
+        .cut
+        .as_deref()
+        .ok_or_else(|| StageError::precondition("stage hard_align needs a cut: run Cut first"))?;
     let (quaternions, map) = (input.quaternions, input.map);
     let mut labels = input.labels.to_vec();
 
@@ -366,11 +367,36 @@ pub struct GregsonPoisson;
 
 /// The parameters of [`GregsonPoisson`].
 pub const PARAMETERS: [ParamSpec; 5] = [
-    ParamSpec::new("cleanup", ParamType::Bool, "true", "clean up the stage I labels (Gregson et al.)"),
-    ParamSpec::new("repair_labels", ParamType::Bool, "true", "repair labels that break the polycube conditions"),
-    ParamSpec::new("resolve_field", ParamType::Bool, "true", "re-solve the field for the cleaned labels"),
-    ParamSpec::new("trial_repair", ParamType::Bool, "true", "try the injectivity repair on the stage II map"),
-    ParamSpec::new("fallback", ParamType::Choice(&["extrinsic", "none"]), "extrinsic", "labels to fall back on when stage II's are not realizable"),
+    ParamSpec::new(
+        "cleanup",
+        ParamType::Bool,
+        "true",
+        "clean up the stage I labels (Gregson et al.)",
+    ),
+    ParamSpec::new(
+        "repair_labels",
+        ParamType::Bool,
+        "true",
+        "repair labels that break the polycube conditions",
+    ),
+    ParamSpec::new(
+        "resolve_field",
+        ParamType::Bool,
+        "true",
+        "re-solve the field for the cleaned labels",
+    ),
+    ParamSpec::new(
+        "trial_repair",
+        ParamType::Bool,
+        "true",
+        "try the injectivity repair on the stage II map",
+    ),
+    ParamSpec::new(
+        "fallback",
+        ParamType::Choice(&["extrinsic", "none"]),
+        "extrinsic",
+        "labels to fall back on when stage II's are not realizable",
+    ),
 ];
 
 impl Stage for GregsonPoisson {

@@ -8,9 +8,9 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use polycube_testkit::synthetic::{axial_unrolling, map_of_positions, unrolled_map};
 use polycube_hexex::{ExtractOptions, extract_hex, quality_report};
 use polycube_mesh::PreparedMesh;
+use polycube_testkit::synthetic::{axial_unrolling, map_of_positions, unrolled_map};
 
 fn main() {
     let dir = polycube_testkit::bench_dir();

@@ -10,17 +10,18 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use polycube_testkit::synthetic::{axial_unrolling, map_of_positions, unrolled_map};
 use polycube_hexex::{ExtractOptions, extract_and_report, hex_quality, histogram_svg, write_hex};
 use polycube_mesh::PreparedMesh;
 use polycube_pipeline::{PipelineState, StageKind};
+use polycube_testkit::synthetic::{axial_unrolling, map_of_positions, unrolled_map};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let out = PathBuf::from(args.next().ok_or("usage: synthetic OUT_DIR [MODEL.mesh]")?);
-    let model = args.next().map(PathBuf::from).unwrap_or_else(|| {
-        polycube_testkit::models_dir().join("square_torus.mesh")
-    });
+    let model = args
+        .next()
+        .map(PathBuf::from)
+        .unwrap_or_else(|| polycube_testkit::models_dir().join("square_torus.mesh"));
     std::fs::create_dir_all(&out)?;
     let mesh = Arc::new(PreparedMesh::prepare(&polycube_mesh::io::read_path(
         &model,

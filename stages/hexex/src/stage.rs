@@ -8,8 +8,7 @@ use polycube_mesh::{HexMesh, TetMesh, Vec3};
 use polycube_pipeline::labeling::state_label_structure;
 use polycube_pipeline::{
     Cut, Origin, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError,
-    StageInfo, StageKind, check_params,
-    Transition,
+    StageInfo, StageKind, Transition, check_params,
 };
 use serde_json::{Value, json};
 
@@ -243,8 +242,18 @@ pub struct ExtractHex;
 
 /// The parameters of [`ExtractHex`].
 pub const PARAMETERS: [ParamSpec; 2] = [
-    ParamSpec::new("tolerance", ParamType::Float, "1e-6", "point-in-tet tolerance in grid units"),
-    ParamSpec::new("max_hexes", ParamType::Unsigned, "20000000", "refuse to extract more hexes than this"),
+    ParamSpec::new(
+        "tolerance",
+        ParamType::Float,
+        "1e-6",
+        "point-in-tet tolerance in grid units",
+    ),
+    ParamSpec::new(
+        "max_hexes",
+        ParamType::Unsigned,
+        "20000000",
+        "refuse to extract more hexes than this",
+    ),
 ];
 
 impl Stage for ExtractHex {

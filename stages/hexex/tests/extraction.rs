@@ -11,13 +11,13 @@ use std::sync::atomic::AtomicBool;
 
 use common::{model, prepare_with_lifted_map, prepare_with_map, state, structured};
 use polycube_cut::compute_cut;
-use polycube_testkit::synthetic::{axial_unrolling, map_of_positions, unrolled_map};
 use polycube_hexex::{ExtractHex, ExtractOptions, extract_and_report};
 use polycube_mesh::Vec3;
 use polycube_pipeline::{
     Axis, CubeRotation, Cut, Params, PipelineState, RunContext, Stage, StageError, Transition,
     run_stage,
 };
+use polycube_testkit::synthetic::{axial_unrolling, map_of_positions, unrolled_map};
 use serde_json::Value;
 
 fn run(state: &PipelineState) -> (polycube_mesh::HexMesh, Value) {

@@ -8,10 +8,10 @@ mod common;
 
 use common::{model, models_dir, state};
 use polycube_cut::compute_cut;
-use polycube_testkit::synthetic::map_of_positions;
 use polycube_hexex::{ExtractOptions, extract_and_report};
 use polycube_mesh::Vec3;
 use polycube_pipeline::{CubeRotation, Transition};
+use polycube_testkit::synthetic::map_of_positions;
 
 #[test]
 fn every_model_voxelizes_without_failing() {

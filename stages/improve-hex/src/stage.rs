@@ -26,13 +26,48 @@ use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface};
 
 /// The parameters `improve_hex` reads.
 pub const PARAMETERS: [ParamSpec; 7] = [
-    ParamSpec::new("enabled", ParamType::Bool, "true", "false passes the extracted mesh through"),
-    ParamSpec::new("pad", ParamType::Choice(&["true", "always", "false"]), "true", "a boundary layer: where it helps, always or never"),
-    ParamSpec::new("smooth", ParamType::Bool, "true", "smooth, keeping every hex positive"),
-    ParamSpec::new("iterations", ParamType::Unsigned, "40", "smoothing sweeps (the first 8 over the whole mesh)"),
-    ParamSpec::new("depth", ParamType::Float, "0.3", "padding depth in boundary edge lengths, in (0, 1)"),
-    ParamSpec::new("floor", ParamType::Float, "0.1", "the scaled Jacobian no move may go below, in [0, 1)"),
-    ParamSpec::new("feature_angle", ParamType::Float, "35", "dihedral angle (degrees) above which a boundary edge is a feature"),
+    ParamSpec::new(
+        "enabled",
+        ParamType::Bool,
+        "true",
+        "false passes the extracted mesh through",
+    ),
+    ParamSpec::new(
+        "pad",
+        ParamType::Choice(&["true", "always", "false"]),
+        "true",
+        "a boundary layer: where it helps, always or never",
+    ),
+    ParamSpec::new(
+        "smooth",
+        ParamType::Bool,
+        "true",
+        "smooth, keeping every hex positive",
+    ),
+    ParamSpec::new(
+        "iterations",
+        ParamType::Unsigned,
+        "40",
+        "smoothing sweeps (the first 8 over the whole mesh)",
+    ),
+    ParamSpec::new(
+        "depth",
+        ParamType::Float,
+        "0.3",
+        "padding depth in boundary edge lengths, in (0, 1)",
+    ),
+    ParamSpec::new(
+        "floor",
+        ParamType::Float,
+        "0.1",
+        "the scaled Jacobian no move may go below, in [0, 1)",
+    ),
+    ParamSpec::new(
+        "feature_angle",
+        ParamType::Float,
+        "35",
+        "dihedral angle (degrees) above which a boundary edge is a feature",
+    ),
 ];
 
 /// When to add the boundary layer.
@@ -337,9 +372,7 @@ impl Stage for PadAndSmooth {
         let options = ImproveOptions::from_params(params)?;
         let enabled = params.bool("enabled", true)?;
         let raw = state.hex.clone().ok_or_else(|| {
-            StageError::precondition(
-                "stage improve_hex needs a hex mesh: run ExtractHex first",
-            )
+            StageError::precondition("stage improve_hex needs a hex mesh: run ExtractHex first")
         })?;
         let mut next = state.clone();
         if !enabled {

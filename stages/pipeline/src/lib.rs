@@ -3,8 +3,8 @@
 //! register through, and the [`Registry`] of implementations.
 
 pub mod axis;
-pub mod error;
 pub mod cube_rotation;
+pub mod error;
 pub mod labeling;
 pub mod quaternion;
 pub mod registry;
@@ -16,10 +16,10 @@ pub mod verdict;
 
 pub use axis::Axis;
 pub use cube_rotation::CubeRotation;
+pub use error::{ParamError, Precondition, StageError};
 pub use labeling::{LabelStructure, label_structure, state_label_structure};
 pub use registry::Registry;
 pub use runner::{check_order, run_stage};
-pub use error::{ParamError, Precondition, StageError};
 pub use stage::{
     Origin, ParamSpec, ParamType, Params, Progress, RunContext, Stage, StageCache, StageInfo,
     StageKind, check_params,

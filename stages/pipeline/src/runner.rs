@@ -3,9 +3,7 @@
 
 use std::time::Instant;
 
-use crate::stage::{
-    Params, Precondition, RunContext, Stage, StageError, StageKind, check_params,
-};
+use crate::stage::{Params, Precondition, RunContext, Stage, StageError, StageKind, check_params};
 use crate::state::PipelineState;
 
 impl StageKind {

@@ -285,7 +285,9 @@ impl PipelineState {
 
     /// The labels (one per boundary facet, some maybe unset), which `stage` reads.
     pub fn require_labels(&self, stage: StageKind) -> Result<&[Option<Axis>], StageError> {
-        self.labels.as_deref().ok_or_else(|| missing(stage, "labels"))
+        self.labels
+            .as_deref()
+            .ok_or_else(|| missing(stage, "labels"))
     }
 
     /// The transitions of `cut`'s patches, which `stage` reads: none needed
@@ -308,7 +310,9 @@ fn missing(stage: StageKind, what: &'static str) -> StageError {
     StageError::Precondition(Precondition::Missing {
         stage: stage.name(),
         what,
-        run: stage.requires().map_or("the stages before it", StageKind::rpc_name),
+        run: stage
+            .requires()
+            .map_or("the stages before it", StageKind::rpc_name),
     })
 }
 

@@ -10,6 +10,47 @@ use polycube_mesh::PreparedMesh;
 use polycube_pipeline::{Params, PipelineState};
 use polycube_proto::pb;
 
+/// Why bytes from the other side of the ABI do not decode.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    /// Not the protobuf message expected ("the parameters are not a
+    /// StageParams message: ...").
+    #[error("{what}{message}: {error}")]
+    NotAMessage {
+        /// What was decoded, with its verb and a space ("the state is "),
+        /// or nothing where the caller's message names it.
+        what: &'static str,
+        /// The message expected ("not a PipelineState message").
+        message: &'static str,
+        /// Prost's error.
+        error: prost::DecodeError,
+    },
+    /// The host's state carries no mesh.
+    #[error("the state carries no mesh")]
+    NoMesh,
+    /// The message decodes but does not convert to a valid state.
+    #[error("{0}")]
+    Invalid(String),
+    /// A plugin's answer carries a mesh other than the one it was given.
+    #[error("it changed the mesh (positions or tets), which no stage may do")]
+    MeshChanged,
+}
+
+fn not_a(
+    what: &'static str,
+    message: &'static str,
+) -> impl FnOnce(prost::DecodeError) -> DecodeError {
+    move |error| DecodeError::NotAMessage {
+        what,
+        message,
+        error,
+    }
+}
+
+fn invalid(e: impl std::fmt::Display) -> DecodeError {
+    DecodeError::Invalid(e.to_string())
+}
+
 /// Encodes a state, mesh included (what the host sends).
 pub fn encode_state(state: &PipelineState) -> Vec<u8> {
     polycube_proto::state_to_proto(state).encode_to_vec()
@@ -26,9 +67,9 @@ pub fn encode_params(params: &Params) -> Vec<u8> {
 }
 
 /// Decodes parameters.
-pub fn decode_params(bytes: &[u8]) -> Result<Params, String> {
+pub fn decode_params(bytes: &[u8]) -> Result<Params, DecodeError> {
     let pb = pb::StageParams::decode(bytes)
-        .map_err(|e| format!("the parameters are not a StageParams message: {e}"))?;
+        .map_err(not_a("the parameters are ", "not a StageParams message"))?;
     Ok(polycube_proto::params_from_proto(Some(pb)))
 }
 
@@ -38,21 +79,19 @@ pub fn decode_params(bytes: &[u8]) -> Result<Params, String> {
 pub fn decode_state_reusing(
     bytes: &[u8],
     cached: &mut Option<(pb::PreparedMesh, Arc<PreparedMesh>)>,
-) -> Result<PipelineState, String> {
+) -> Result<PipelineState, DecodeError> {
     let mut message = pb::PipelineState::decode(bytes)
-        .map_err(|e| format!("the state is not a PipelineState message: {e}"))?;
-    let mesh_pb = message.mesh.take().ok_or("the state carries no mesh")?;
+        .map_err(not_a("the state is ", "not a PipelineState message"))?;
+    let mesh_pb = message.mesh.take().ok_or(DecodeError::NoMesh)?;
     let mesh = match cached {
         Some((known, mesh)) if *known == mesh_pb => mesh.clone(),
         _ => {
-            let mesh = Arc::new(
-                polycube_proto::mesh_from_proto(mesh_pb.clone()).map_err(|e| e.to_string())?,
-            );
+            let mesh = Arc::new(polycube_proto::mesh_from_proto(mesh_pb.clone()).map_err(invalid)?);
             *cached = Some((mesh_pb, mesh.clone()));
             mesh
         }
     };
-    polycube_proto::state_from_proto_with_mesh(message, mesh).map_err(|e| e.to_string())
+    polycube_proto::state_from_proto_with_mesh(message, mesh).map_err(invalid)
 }
 
 /// Decodes the answer of a `tetrahedralize` plugin: it carries the new mesh
@@ -61,27 +100,27 @@ pub fn decode_state_reusing(
 pub fn decode_tetrahedralize_answer(
     bytes: &[u8],
     mesh: &Arc<PreparedMesh>,
-) -> Result<PipelineState, String> {
-    let message = pb::PipelineState::decode(bytes)
-        .map_err(|e| format!("not a PipelineState message: {e}"))?;
+) -> Result<PipelineState, DecodeError> {
+    let message =
+        pb::PipelineState::decode(bytes).map_err(not_a("", "not a PipelineState message"))?;
     if message.mesh.is_some() {
-        polycube_proto::state_from_proto(message).map_err(|e| e.to_string())
+        polycube_proto::state_from_proto(message).map_err(invalid)
     } else {
-        polycube_proto::state_from_proto_with_mesh(message, mesh.clone()).map_err(|e| e.to_string())
+        polycube_proto::state_from_proto_with_mesh(message, mesh.clone()).map_err(invalid)
     }
 }
 
 /// Decodes a plugin's answer on the host's `mesh`. A mesh the answer carries
 /// anyway must have exactly the positions and tets of `mesh`: no stage but
 /// `tetrahedralize` may change the mesh.
-pub fn decode_answer(bytes: &[u8], mesh: &Arc<PreparedMesh>) -> Result<PipelineState, String> {
-    let mut message = pb::PipelineState::decode(bytes)
-        .map_err(|e| format!("not a PipelineState message: {e}"))?;
+pub fn decode_answer(bytes: &[u8], mesh: &Arc<PreparedMesh>) -> Result<PipelineState, DecodeError> {
+    let mut message =
+        pb::PipelineState::decode(bytes).map_err(not_a("", "not a PipelineState message"))?;
     if let Some(given) = message.mesh.take() {
         let sent = polycube_proto::mesh_to_proto(mesh);
         if given.positions != sent.positions || given.tets != sent.tets {
-            return Err("it changed the mesh (positions or tets), which no stage may do".into());
+            return Err(DecodeError::MeshChanged);
         }
     }
-    polycube_proto::state_from_proto_with_mesh(message, mesh.clone()).map_err(|e| e.to_string())
+    polycube_proto::state_from_proto_with_mesh(message, mesh.clone()).map_err(invalid)
 }

@@ -301,9 +301,9 @@ fn run_decoded(
             "the host passed an incompatible host struct".into(),
         ));
     }
-    let params = codec::decode_params(params).map_err(StageError::Failed)?;
-    let state =
-        codec::decode_state_reusing(state, &mut context.mesh).map_err(StageError::Failed)?;
+    let params = codec::decode_params(params).map_err(|e| StageError::Failed(e.to_string()))?;
+    let state = codec::decode_state_reusing(state, &mut context.mesh)
+        .map_err(|e| StageError::Failed(e.to_string()))?;
     // SAFETY: the ABI makes cancel_flag a live AtomicBool for the whole call;
     // AtomicBool has the size and alignment of a byte.
     let cancelled = unsafe { &*(host.cancel_flag as *const AtomicBool) };

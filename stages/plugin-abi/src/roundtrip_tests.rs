@@ -226,7 +226,9 @@ fn stage_errors_keep_their_kind_and_bad_answers_are_refused() {
     );
     let bad = Params::from_pairs([("steps", "many")]);
     let (result, _) = run(plugin("refuses").as_ref(), &state, &bad, &mut None);
-    assert!(matches!(result, Err(StageError::InvalidParameter(m)) if m.to_string().contains("steps")));
+    assert!(
+        matches!(result, Err(StageError::InvalidParameter(m)) if m.to_string().contains("steps"))
+    );
     let (result, _) = run(
         plugin("wrong-length").as_ref(),
         &state,

@@ -40,7 +40,6 @@ impl QuantizedMap {
     }
 }
 
-
 /// The full minimizer for the fixed variables of `solve` (one
 /// back-substitution with stage II's factor), translated into `solve`'s
 /// gauge and divided by the grid unit.

@@ -75,9 +75,24 @@ pub const SCALE_PARAMS: [&str; 3] = ["scale", "edge_length", "hexes"];
 /// The parameters [`choose_scale`] reads, for a stage's declared list: at
 /// most one of them, the default from the volume and the thinnest wall.
 pub const SCALE_PARAMETERS: [ParamSpec; 3] = [
-    ParamSpec::new("scale", ParamType::Float, "from the volume", "the grid unit in model units"),
-    ParamSpec::new("edge_length", ParamType::Float, "from the volume", "the target hex edge length (the same as scale)"),
-    ParamSpec::new("hexes", ParamType::Float, "3000", "the target hex count, from the polycube's volume"),
+    ParamSpec::new(
+        "scale",
+        ParamType::Float,
+        "from the volume",
+        "the grid unit in model units",
+    ),
+    ParamSpec::new(
+        "edge_length",
+        ParamType::Float,
+        "from the volume",
+        "the target hex edge length (the same as scale)",
+    ),
+    ParamSpec::new(
+        "hexes",
+        ParamType::Float,
+        "3000",
+        "the target hex count, from the polycube's volume",
+    ),
 ];
 
 /// How much finer than the volume's unit the thinnest wall may make the

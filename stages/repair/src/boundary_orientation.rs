@@ -23,6 +23,7 @@ use nalgebra::Matrix3;
 use polycube_mesh::{TetMesh, Vec3};
 use polycube_pipeline::{Axis, Chart};
 
+use crate::error::RepairError;
 use crate::forced_degeneracy::shares_pinned_value;
 use crate::reduced_map::ReducedMap;
 
@@ -57,7 +58,7 @@ impl FacetElements {
         reduced: &ReducedMap,
         map: &[Vec3],
         scale: f64,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, RepairError> {
         let input_volume = mesh.volume();
         let mut out = FacetElements::default();
         for (b, facet) in mesh.conn().boundary.iter().enumerate() {
@@ -65,12 +66,19 @@ impl FacetElements {
                 .get(b)
                 .copied()
                 .flatten()
-                .ok_or_else(|| format!("boundary facet {b} has no label"))?;
+                .ok_or(RepairError::Unlabelled {
+                    facet: b,
+                    mesh_facet: None,
+                })?;
             let mut corners = [0; 3];
             for (k, &v) in facet.vertices.iter().enumerate() {
-                corners[k] = chart.try_corner(mesh.tets(), facet.tet, v).ok_or_else(|| {
-                    format!("boundary facet {b} has a vertex its tet does not hold")
-                })?;
+                corners[k] = chart.try_corner(mesh.tets(), facet.tet, v).ok_or(
+                    RepairError::VertexNotInTet {
+                        facet: b,
+                        vertex: v,
+                        tet: facet.tet,
+                    },
+                )?;
             }
             let d = axis.dimension();
             if !shares_pinned_value(reduced, &corners, d) {
@@ -99,7 +107,7 @@ impl FacetElements {
             let inverse = m
                 .try_inverse()
                 .filter(|_| facet.area > 0.0)
-                .ok_or_else(|| format!("boundary facet {b} has no area"))?;
+                .ok_or(RepairError::NoArea(b))?;
             out.corners.push(corners);
             out.offset.push(outward * (height * scale));
             out.inverse_reference.push(inverse);

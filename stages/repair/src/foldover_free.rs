@@ -34,6 +34,7 @@ use polycube_mesh::{TetMesh, Vec3};
 use polycube_pipeline::{Chart, StageError};
 
 use crate::boundary_orientation::FacetElements;
+use crate::error::RepairError;
 use crate::lbfgs::{LbfgsOptions, minimize};
 use crate::reduced_map::ReducedMap;
 
@@ -136,9 +137,9 @@ impl FoldoverFreeEnergy {
         map: &[Vec3],
         lambda: f64,
         reference: Reference,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, RepairError> {
         if !(0.0..=1.0).contains(&lambda) {
-            return Err(format!("lambda = {lambda} is outside [0, 1]"));
+            return Err(RepairError::Lambda(lambda));
         }
         let tets = chart.tet_vertices.clone();
         let mut parameter_volume = 0.0;
@@ -147,9 +148,7 @@ impl FoldoverFreeEnergy {
         }
         let input_volume = mesh.volume();
         if !(parameter_volume > 0.0) || !(input_volume > 0.0) {
-            return Err(format!(
-                "the map's tets have total signed volume {parameter_volume:e}: it is not an orientation-preserving map"
-            ));
+            return Err(RepairError::NotOrientationPreserving(parameter_volume));
         }
         let scale = (parameter_volume / input_volume).cbrt();
         // Edge matrix of a regular tet of unit volume, positively oriented.
@@ -176,9 +175,7 @@ impl FoldoverFreeEnergy {
             let inverse = (m * scale)
                 .try_inverse()
                 .filter(|_| volume > 0.0)
-                .ok_or_else(|| {
-                    format!("input tet {t} has volume {volume:e}: it cannot serve as a reference")
-                })?;
+                .ok_or(RepairError::DegenerateTet { tet: t, volume })?;
             inverse_reference.push(inverse);
             weight.push(volume / input_volume);
         }

@@ -17,6 +17,7 @@
 
 pub mod boundary_orientation;
 pub mod chart_gluing;
+pub mod error;
 pub mod foldover_free;
 pub mod forced_degeneracy;
 pub mod lbfgs;
@@ -25,6 +26,7 @@ pub mod stage;
 pub mod synthetic;
 
 pub use chart_gluing::{ChartGluing, GluingError};
+pub use error::RepairError;
 pub use foldover_free::{
     FoldoverFreeEnergy, Reference, StopReason, UntangleOptions, UntangleResult, untangle,
 };

@@ -10,6 +10,7 @@ use polycube_mesh::{TetMesh, Vec3};
 use polycube_pipeline::{Axis, Cut, Transition};
 
 use crate::chart_gluing::ChartGluing;
+use crate::error::RepairError;
 
 /// Copies may disagree with their transitions by this much, relative to the
 /// extent of the map, before the map is refused: the stages before write
@@ -40,54 +41,45 @@ impl ReducedMap {
         transitions: &[Transition],
         labels: &[Option<Axis>],
         map: &[Vec3],
-    ) -> Result<Self, String> {
+    ) -> Result<Self, RepairError> {
         let n = cut.chart.vertex_count();
         if map.len() != n {
-            return Err(format!(
-                "the map has {} positions, the chart has {n} vertices",
-                map.len()
-            ));
+            return Err(RepairError::MapLength {
+                positions: map.len(),
+                vertices: n,
+            });
         }
         if let Some(c) = map.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
-            return Err(format!(
-                "the map position of chart vertex {c} is not finite"
-            ));
+            return Err(RepairError::NotFinite(c));
         }
         let boundary = &mesh.conn().boundary;
         if labels.len() != boundary.len() {
-            return Err(format!(
-                "{} labels for {} boundary facets",
-                labels.len(),
-                boundary.len()
-            ));
+            return Err(RepairError::LabelCount {
+                labels: labels.len(),
+                facets: boundary.len(),
+            });
         }
-        let gluing = ChartGluing::build(mesh, cut, transitions).map_err(|e| e.to_string())?;
+        let gluing = ChartGluing::build(mesh, cut, transitions)?;
         let extent = map.iter().fold(0.0f64, |m, p| m.max(p.amax()));
         let mismatch = gluing.max_mismatch(map);
         if mismatch > GLUING_TOLERANCE * (1.0 + extent) {
-            return Err(format!(
-                "the map does not follow the transitions across the cut: copies differ by up to {mismatch:.3e}"
-            ));
+            return Err(RepairError::GluingMismatch(mismatch));
         }
         let mut base = gluing.canonical_positions(map);
         let mut fixed = vec![[false; 3]; gluing.group_count()];
         for (b, facet) in boundary.iter().enumerate() {
-            let axis = labels[b].ok_or_else(|| {
-                format!(
-                    "boundary facet {b} (mesh facet {}) has no label",
-                    facet.facet
-                )
+            let axis = labels[b].ok_or(RepairError::Unlabelled {
+                facet: b,
+                mesh_facet: Some(facet.facet),
             })?;
             for v in facet.vertices {
-                let c = cut
-                    .chart
-                    .try_corner(mesh.tets(), facet.tet, v)
-                    .ok_or_else(|| {
-                        format!(
-                            "boundary facet {b} has vertex {v} that its tet {} does not contain",
-                            facet.tet
-                        )
-                    })?;
+                let c = cut.chart.try_corner(mesh.tets(), facet.tet, v).ok_or(
+                    RepairError::VertexNotInTet {
+                        facet: b,
+                        vertex: v,
+                        tet: facet.tet,
+                    },
+                )?;
                 let group = gluing.group_of[c];
                 let source = gluing.coordinate_source(c, axis.dimension());
                 if !fixed[group][source.source] {

@@ -171,8 +171,8 @@ pub fn repair(
     let map = state.require_map(stage, "a map")?;
     let labels = state.require_labels(stage)?;
     let transitions = state.require_transitions(stage, cut)?;
-    let reduced =
-        ReducedMap::new(mesh, cut, transitions, labels, map).map_err(StageError::Failed)?;
+    let reduced = ReducedMap::new(mesh, cut, transitions, labels, map)
+        .map_err(|e| StageError::Failed(e.to_string()))?;
     let volume = cut.chart.mapped_volume(map);
     // Finite and not positive: a map turned inside out, which no repair of
     // single tets can turn back (a NaN is malformed input, refused below).
@@ -195,7 +195,7 @@ pub fn repair(
     }
     let mut energy =
         FoldoverFreeEnergy::new(mesh, &cut.chart, map, options.lambda, options.reference)
-            .map_err(StageError::Failed)?;
+            .map_err(|e| StageError::Failed(e.to_string()))?;
     let forced = forced_degeneracy(mesh, cut, &reduced);
     energy.exclude(&forced.tets);
     let facets = FacetElements::new(
@@ -206,7 +206,7 @@ pub fn repair(
         map,
         energy.reference_scale(),
     )
-    .map_err(StageError::Failed)?;
+    .map_err(|e| StageError::Failed(e.to_string()))?;
     let (forced_folded_facets, nonplanar_facets) = (facets.forced(), facets.nonplanar());
     energy.add_boundary_facets(facets);
     let mut result = untangle(
@@ -290,15 +290,60 @@ pub fn repair(
 
 /// The parameters of [`FoldoverFree`].
 pub const PARAMETERS: [ParamSpec; 9] = [
-    ParamSpec::new("allow_inverted", ParamType::Bool, "false", "hand on a map that stays inverted instead of failing"),
-    ParamSpec::new("max_iterations", ParamType::Unsigned, "20000", "L-BFGS iterations in total at most"),
-    ParamSpec::new("inner_iterations", ParamType::Unsigned, "20", "L-BFGS iterations per value of eps at most"),
-    ParamSpec::new("lambda", ParamType::Float, "0.0078125", "weight of the volume term against the shape term, in [0, 1]"),
-    ParamSpec::new("tolerance", ParamType::Float, "1e-5", "converged once a minimization lowers the energy by less than this fraction"),
-    ParamSpec::new("memory", ParamType::Unsigned, "10", "L-BFGS correction pairs"),
-    ParamSpec::new("stop_when_injective", ParamType::Bool, "false", "stop as soon as no tet is inverted"),
-    ParamSpec::new("reference", ParamType::Choice(&["input", "regular"]), "input", "the reference tets"),
-    ParamSpec::new("patience", ParamType::Unsigned, "50", "values of eps in a row without fewer inverted tets before giving up"),
+    ParamSpec::new(
+        "allow_inverted",
+        ParamType::Bool,
+        "false",
+        "hand on a map that stays inverted instead of failing",
+    ),
+    ParamSpec::new(
+        "max_iterations",
+        ParamType::Unsigned,
+        "20000",
+        "L-BFGS iterations in total at most",
+    ),
+    ParamSpec::new(
+        "inner_iterations",
+        ParamType::Unsigned,
+        "20",
+        "L-BFGS iterations per value of eps at most",
+    ),
+    ParamSpec::new(
+        "lambda",
+        ParamType::Float,
+        "0.0078125",
+        "weight of the volume term against the shape term, in [0, 1]",
+    ),
+    ParamSpec::new(
+        "tolerance",
+        ParamType::Float,
+        "1e-5",
+        "converged once a minimization lowers the energy by less than this fraction",
+    ),
+    ParamSpec::new(
+        "memory",
+        ParamType::Unsigned,
+        "10",
+        "L-BFGS correction pairs",
+    ),
+    ParamSpec::new(
+        "stop_when_injective",
+        ParamType::Bool,
+        "false",
+        "stop as soon as no tet is inverted",
+    ),
+    ParamSpec::new(
+        "reference",
+        ParamType::Choice(&["input", "regular"]),
+        "input",
+        "the reference tets",
+    ),
+    ParamSpec::new(
+        "patience",
+        ParamType::Unsigned,
+        "50",
+        "values of eps in a row without fewer inverted tets before giving up",
+    ),
 ];
 
 impl Stage for FoldoverFree {

@@ -41,9 +41,7 @@ impl BoundaryChart {
         let chart_vertices: Vec<[usize; 3]> = conn
             .boundary
             .iter()
-            .map(|b| {
-                b.vertices.map(|v| chart.corner(tets, b.tet, v))
-            })
+            .map(|b| b.vertices.map(|v| chart.corner(tets, b.tet, v)))
             .collect();
         let mut by_edge: HashMap<(usize, usize), Vec<(usize, usize)>> =
             HashMap::with_capacity(2 * nb);
