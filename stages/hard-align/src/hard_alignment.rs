@@ -29,7 +29,7 @@ use nalgebra::{DMatrix, DVector, Matrix3};
 use polycube_mesh::{TetMesh, Vec3};
 use polycube_pipeline::{Axis, CubeRotation, Cut, StageError};
 
-use crate::elimination::{AffineUnionFind, Lin, reduce};
+use crate::elimination::{AffineUnionFind, Lin, Reduction, reduce};
 use crate::seams::{BoundaryGraph, quaternion_matrix};
 use crate::sparse_solve::Factor;
 
@@ -128,279 +128,452 @@ pub struct AlignmentInput<'a> {
     pub graph: &'a BoundaryGraph,
 }
 
+/// What the coordinates of one union-find class (named by its root slot) are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Role {
+    /// Unconstrained: a free coordinate of the Poisson solve (or a pin).
+    Free,
+    /// A plane (eq. 7) or polycube edge line (eq. 8) holds a member: a
+    /// reduced variable quantization rounds.
+    Constrained,
+    /// Unconstrained, but a cycle of cut constraints ties its value to the
+    /// translations.
+    Derived,
+}
+
+/// Pivot priorities of [`reduce`] (lowest eliminated first): derived
+/// coordinates go first, then translations, so planes and edge lines stay
+/// the reduced variables wherever the constraints allow.
+const PIVOT_DERIVED: u8 = 0;
+const PIVOT_TRANSLATION: u8 = 1;
+const PIVOT_PLANE_OR_EDGE: u8 = 2;
+
+/// The slot of coordinate `k` of chart vertex `c`.
+fn slot(c: usize, k: usize) -> usize {
+    3 * c + k
+}
+
+/// The constraints of eq. 7-9 as relations between coordinate slots.
+struct Relations {
+    uf: AffineUnionFind,
+    /// Slots a plane or an edge line holds.
+    constrained: Vec<bool>,
+    edge_constraints: Vec<EdgeConstraint>,
+}
+
+/// The classes of [`Relations`]: each slot's root, sign and offset, and what
+/// each root is.
+struct Classes {
+    /// Per slot: `(root, sign, offset)` with slot = sign root + offset.
+    found: Vec<(usize, f64, Lin)>,
+    /// Cycle residuals `(root, coefficient, translations)`, each `= 0`.
+    residuals: Vec<(usize, f64, Lin)>,
+    /// Per root slot (meaningless elsewhere).
+    role: Vec<Role>,
+    /// Roots of the plane slot of some boundary facet.
+    is_plane_slot: Vec<bool>,
+    /// Per root that is not free: its index among the global unknowns.
+    g0_of_root: Vec<usize>,
+    /// The roots that are not free, in slot order.
+    g0_roots: Vec<usize>,
+}
+
+/// The expansion of every slot in the solve's unknowns (free coordinates,
+/// then reduced variables): `row_entries[row_start[s]..row_start[s + 1]]`
+/// plus `row_constant[s]`.
+struct SlotRows {
+    locals: usize,
+    row_start: Vec<usize>,
+    row_entries: Vec<(usize, f64)>,
+    row_constant: Vec<f64>,
+}
+
+fn check_input(input: &AlignmentInput) -> Result<(), StageError> {
+    let AlignmentInput {
+        mesh,
+        cut,
+        labels,
+        rotations,
+        quaternions,
+        map,
+        ..
+    } = *input;
+    let conn = mesh.conn();
+    let nc = cut.chart.vertex_count();
+    if map.len() != nc
+        || labels.len() != conn.boundary.len()
+        || quaternions.len() != mesh.tet_count()
+    {
+        return Err(StageError::precondition(format!(
+            "stage II needs a map per chart vertex ({} for {nc}), a label per boundary facet ({} for {}) and a quaternion per tet ({} for {})",
+            map.len(),
+            labels.len(),
+            conn.boundary.len(),
+            quaternions.len(),
+            mesh.tet_count()
+        )));
+    }
+    if rotations.len() != cut.patch_count {
+        return Err(StageError::precondition(format!(
+            "{} transitions for {} cut patches",
+            rotations.len(),
+            cut.patch_count
+        )));
+    }
+    Ok(())
+}
+
+/// Relates the slots the constraints tie: across each cut facet f_to = R
+/// f_from + T (eq. 9), the three corners of each boundary facet in its
+/// plane (eq. 7), the two ends of each edge between patches of opposite
+/// labels along one coordinate (eq. 8).
+fn eliminate(input: &AlignmentInput) -> Relations {
+    let nc = input.cut.chart.vertex_count();
+    let mut relations = Relations {
+        uf: AffineUnionFind::new(3 * nc),
+        constrained: vec![false; 3 * nc],
+        edge_constraints: Vec::new(),
+    };
+    glue_cut(input, &mut relations.uf);
+    relate_planes(input, &mut relations);
+    relate_edges(input, &mut relations);
+    relations
+}
+
+/// Eq. 9: each coordinate on the `to` side of a cut facet is the rotated
+/// coordinate on the `from` side plus its patch's translation.
+fn glue_cut(input: &AlignmentInput, uf: &mut AffineUnionFind) {
+    let AlignmentInput {
+        mesh,
+        cut,
+        rotations,
+        ..
+    } = *input;
+    let conn = mesh.conn();
+    let chart = &cut.chart;
+    for (i, &f) in cut.cut_facets.iter().enumerate() {
+        let [a, b] = cut.sides[i];
+        let p = cut.patch_of[i];
+        for v in conn.facets[f] {
+            let ca = chart.corner(mesh.tets(), a, v);
+            let cb = chart.corner(mesh.tets(), b, v);
+            for k in 0..3 {
+                let image = rotations[p].apply(Axis::along(k, true));
+                let d = image.dimension();
+                uf.relate(
+                    slot(cb, d),
+                    slot(ca, k),
+                    image.sign(),
+                    &vec![(3 * p + d, 1.0)],
+                );
+            }
+        }
+    }
+}
+
+/// Eq. 7: the corners of a boundary facet share the coordinate of its label.
+fn relate_planes(input: &AlignmentInput, relations: &mut Relations) {
+    let AlignmentInput {
+        mesh, cut, labels, ..
+    } = *input;
+    for (b, facet) in mesh.conn().boundary.iter().enumerate() {
+        let d = labels[b].dimension();
+        let c = facet
+            .vertices
+            .map(|v| cut.chart.corner(mesh.tets(), facet.tet, v));
+        for &ci in &c[1..] {
+            relations
+                .uf
+                .relate(slot(ci, d), slot(c[0], d), 1.0, &Vec::new());
+        }
+        for ci in c {
+            relations.constrained[slot(ci, d)] = true;
+        }
+    }
+}
+
+/// Eq. 8: an edge between two patches of opposite labels keeps the
+/// coordinate (other than the label's) along which the stage I map moves
+/// least.
+fn relate_edges(input: &AlignmentInput, relations: &mut Relations) {
+    let AlignmentInput {
+        mesh,
+        cut,
+        labels,
+        map,
+        graph,
+        ..
+    } = *input;
+    let conn = mesh.conn();
+    for (b, facet) in conn.boundary.iter().enumerate() {
+        for n in &graph.neighbors[b] {
+            if b < n.facet && n.rotation.apply(labels[b]) == labels[n.facet].opposite() {
+                let [u, v] = conn.edges[n.edge];
+                let (cu, cv) = (
+                    cut.chart.corner(mesh.tets(), facet.tet, u),
+                    cut.chart.corner(mesh.tets(), facet.tet, v),
+                );
+                let dir = map[cu] - map[cv];
+                let e = labels[b].dimension();
+                let j = (0..3)
+                    .filter(|&j| j != e)
+                    .min_by(|&x, &y| dir[x].abs().total_cmp(&dir[y].abs()))
+                    .unwrap_or(0);
+                relations
+                    .uf
+                    .relate(slot(cu, j), slot(cv, j), 1.0, &Vec::new());
+                relations.constrained[slot(cu, j)] = true;
+                relations.constrained[slot(cv, j)] = true;
+                relations.edge_constraints.push(EdgeConstraint {
+                    a: cu,
+                    b: cv,
+                    dimension: j,
+                });
+            }
+        }
+    }
+}
+
+/// The classes of `relations`: a root is constrained when any member is,
+/// derived when a cycle ties its value to the translations, else free.
+fn classify(input: &AlignmentInput, relations: &mut Relations) -> Classes {
+    let AlignmentInput {
+        mesh, cut, labels, ..
+    } = *input;
+    let n = 3 * cut.chart.vertex_count();
+    let found: Vec<(usize, f64, Lin)> = (0..n).map(|s| relations.uf.find(s)).collect();
+    let residuals = relations.uf.residuals();
+    let mut role = vec![Role::Free; n];
+    let mut is_plane_slot = vec![false; n];
+    for (b, facet) in mesh.conn().boundary.iter().enumerate() {
+        let corner = cut.chart.corner(mesh.tets(), facet.tet, facet.vertices[0]);
+        is_plane_slot[found[slot(corner, labels[b].dimension())].0] = true;
+    }
+    for s in 0..n {
+        if relations.constrained[s] {
+            role[found[s].0] = Role::Constrained;
+        }
+    }
+    for (r, c, _) in &residuals {
+        if *c != 0.0 && role[*r] == Role::Free {
+            role[*r] = Role::Derived;
+        }
+    }
+    let mut g0_of_root = vec![usize::MAX; n];
+    let mut g0_roots = Vec::new();
+    for r in 0..n {
+        if found[r].0 == r && role[r] != Role::Free {
+            g0_of_root[r] = g0_roots.len();
+            g0_roots.push(r);
+        }
+    }
+    Classes {
+        found,
+        residuals,
+        role,
+        is_plane_slot,
+        g0_of_root,
+        g0_roots,
+    }
+}
+
+/// Reduces the global unknowns (the roots that are not free, then three
+/// translation components per cut patch) by the cycle residuals.
+fn reduce_globals(classes: &Classes, cut_patches: usize) -> Reduction {
+    let nh = classes.g0_roots.len();
+    let n0 = nh + 3 * cut_patches;
+    let rows: Vec<Vec<(usize, f64)>> = classes
+        .residuals
+        .iter()
+        .map(|(r, c, l)| {
+            let mut row: Vec<(usize, f64)> = l.iter().map(|&(k, v)| (nh + k, v)).collect();
+            if *c != 0.0 {
+                row.push((classes.g0_of_root[*r], *c));
+            }
+            row
+        })
+        .collect();
+    let priority: Vec<u8> = (0..n0)
+        .map(|i| {
+            if i >= nh {
+                PIVOT_TRANSLATION
+            } else if classes.role[classes.g0_roots[i]] == Role::Derived {
+                PIVOT_DERIVED
+            } else {
+                PIVOT_PLANE_OR_EDGE
+            }
+        })
+        .collect();
+    reduce(n0, &rows, &priority)
+}
+
+/// What each reduced variable stands for (planes without their patches yet).
+fn reduced_variables(classes: &Classes, reduction: &Reduction) -> Vec<ReducedVariable> {
+    let nh = classes.g0_roots.len();
+    reduction
+        .free
+        .iter()
+        .map(|&i| {
+            let kind = if i >= nh {
+                VariableKind::Translation {
+                    cut_patch: (i - nh) / 3,
+                    component: (i - nh) % 3,
+                }
+            } else if classes.role[classes.g0_roots[i]] == Role::Derived {
+                VariableKind::Derived
+            } else if classes.is_plane_slot[classes.g0_roots[i]] {
+                VariableKind::Plane {
+                    patches: Vec::new(),
+                    dimension: classes.g0_roots[i] % 3,
+                }
+            } else {
+                VariableKind::EdgeLine {
+                    dimension: classes.g0_roots[i] % 3,
+                }
+            };
+            ReducedVariable { kind }
+        })
+        .collect()
+}
+
+/// Each patch's plane coordinate in the reduced variables; a plane that is
+/// one variable learns its patches.
+fn patch_planes(
+    input: &AlignmentInput,
+    classes: &Classes,
+    reduction: &Reduction,
+    variables: &mut [ReducedVariable],
+) -> Vec<Vec<(usize, f64)>> {
+    let AlignmentInput {
+        mesh, cut, labels, ..
+    } = *input;
+    let nh = classes.g0_roots.len();
+    let mut patch_planes = vec![Vec::new(); input.patch_count];
+    for (b, facet) in mesh.conn().boundary.iter().enumerate() {
+        let p = input.patch_of[b];
+        if !patch_planes[p].is_empty() {
+            continue;
+        }
+        let s = slot(
+            cut.chart.corner(mesh.tets(), facet.tet, facet.vertices[0]),
+            labels[b].dimension(),
+        );
+        let (r, sign, off) = &classes.found[s];
+        let mut expr: Vec<(usize, f64)> = reduction.expression[classes.g0_of_root[*r]]
+            .iter()
+            .map(|&(j, c)| (j, sign * c))
+            .collect();
+        for &(k, v) in off {
+            expr.extend(
+                reduction.expression[nh + k]
+                    .iter()
+                    .map(|&(j, c)| (j, v * c)),
+            );
+        }
+        let expr = merge_terms(expr);
+        if let [(j, _)] = expr[..] {
+            if let VariableKind::Plane { patches, .. } = &mut variables[j].kind {
+                patches.push(p);
+            }
+        }
+        patch_planes[p] = expr;
+    }
+    patch_planes
+}
+
+/// Every slot in the solve's unknowns: free roots are the free
+/// coordinates (three pinned at their stage I value), the others expand
+/// into reduced variables.
+fn slot_rows(input: &AlignmentInput, classes: &Classes, reduction: &Reduction) -> SlotRows {
+    let AlignmentInput { mesh, cut, map, .. } = *input;
+    let n = 3 * cut.chart.vertex_count();
+    let nh = classes.g0_roots.len();
+    let found = &classes.found;
+    let mut local_of_root = vec![usize::MAX; n];
+    let pins = choose_pins(mesh, cut, found, &classes.role);
+    let mut pinned_value = HashMap::new();
+    for &(s, r) in &pins {
+        // s = sign r + off, with off empty by choice of the pin.
+        pinned_value.insert(r, found[s].1 * map[s / 3][s % 3]);
+    }
+    let mut locals = 0;
+    for r in 0..n {
+        if found[r].0 == r && classes.role[r] == Role::Free && !pinned_value.contains_key(&r) {
+            local_of_root[r] = locals;
+            locals += 1;
+        }
+    }
+    let global_expr = |g0: usize| {
+        reduction.expression[g0]
+            .iter()
+            .map(|&(j, c)| (locals + j, c))
+    };
+    let mut row_start = Vec::with_capacity(n + 1);
+    let mut row_entries = Vec::new();
+    let mut row_constant = vec![0.0; n];
+    row_start.push(0);
+    for s in 0..n {
+        let (r, sign, off) = &found[s];
+        let mut entries: Vec<(usize, f64)> = Vec::new();
+        if local_of_root[*r] != usize::MAX {
+            entries.push((local_of_root[*r], *sign));
+        } else if let Some(v) = pinned_value.get(r) {
+            row_constant[s] = sign * v;
+        } else {
+            entries.extend(global_expr(classes.g0_of_root[*r]).map(|(j, c)| (j, sign * c)));
+        }
+        for &(k, v) in off {
+            entries.extend(global_expr(nh + k).map(|(j, c)| (j, v * c)));
+        }
+        row_entries.extend(merge_terms(entries));
+        row_start.push(row_entries.len());
+    }
+    SlotRows {
+        locals,
+        row_start,
+        row_entries,
+        row_constant,
+    }
+}
+
 impl AlignmentSystem {
     /// Eliminates the constraints, assembles the reduced energy and factors it.
     pub fn build(input: &AlignmentInput) -> Result<Self, StageError> {
-        let AlignmentInput {
-            mesh,
-            cut,
-            labels,
-            rotations,
-            quaternions,
-            map,
-            graph,
-            ..
-        } = *input;
-        let conn = mesh.conn();
-        let chart = &cut.chart;
-        let nc = chart.vertex_count();
-        if map.len() != nc
-            || labels.len() != conn.boundary.len()
-            || quaternions.len() != mesh.tet_count()
-        {
-            return Err(StageError::precondition(format!(
-                "stage II needs a map per chart vertex ({} for {nc}), a label per boundary facet ({} for {}) and a quaternion per tet ({} for {})",
-                map.len(),
-                labels.len(),
-                conn.boundary.len(),
-                quaternions.len(),
-                mesh.tet_count()
-            )));
-        }
-        if rotations.len() != cut.patch_count {
-            return Err(StageError::precondition(format!(
-                "{} transitions for {} cut patches",
-                rotations.len(),
-                cut.patch_count
-            )));
-        }
-        let slot = |c: usize, k: usize| 3 * c + k;
-        let mut uf = AffineUnionFind::new(3 * nc);
-        let mut constrained = vec![false; 3 * nc];
-
-        for (i, &f) in cut.cut_facets.iter().enumerate() {
-            let [a, b] = cut.sides[i];
-            let p = cut.patch_of[i];
-            for v in conn.facets[f] {
-                let ca = chart.corner(mesh.tets(), a, v);
-                let cb = chart.corner(mesh.tets(), b, v);
-                for k in 0..3 {
-                    let image = rotations[p].apply(Axis::along(k, true));
-                    let d = image.dimension();
-                    uf.relate(
-                        slot(cb, d),
-                        slot(ca, k),
-                        image.sign(),
-                        &vec![(3 * p + d, 1.0)],
-                    );
-                }
-            }
-        }
-        let chart_vertex = |t: usize, v: usize| chart.corner(mesh.tets(), t, v);
-        for (b, facet) in conn.boundary.iter().enumerate() {
-            let d = labels[b].dimension();
-            let c = facet.vertices.map(|v| chart_vertex(facet.tet, v));
-            for &ci in &c[1..] {
-                uf.relate(slot(ci, d), slot(c[0], d), 1.0, &Vec::new());
-            }
-            for ci in c {
-                constrained[slot(ci, d)] = true;
-            }
-        }
-        let mut edge_constraints = Vec::new();
-        for (b, facet) in conn.boundary.iter().enumerate() {
-            for n in &graph.neighbors[b] {
-                if b < n.facet && n.rotation.apply(labels[b]) == labels[n.facet].opposite() {
-                    let [u, v] = conn.edges[n.edge];
-                    let (cu, cv) = (chart_vertex(facet.tet, u), chart_vertex(facet.tet, v));
-                    let dir = map[cu] - map[cv];
-                    let e = labels[b].dimension();
-                    let j = (0..3)
-                        .filter(|&j| j != e)
-                        .min_by(|&x, &y| dir[x].abs().total_cmp(&dir[y].abs()))
-                        .unwrap_or(0);
-                    uf.relate(slot(cu, j), slot(cv, j), 1.0, &Vec::new());
-                    constrained[slot(cu, j)] = true;
-                    constrained[slot(cv, j)] = true;
-                    edge_constraints.push(EdgeConstraint {
-                        a: cu,
-                        b: cv,
-                        dimension: j,
-                    });
-                }
-            }
-        }
-
-        // Classes: a root is global when any member is constrained or a cycle
-        // ties its value to the translations.
-        let found: Vec<(usize, f64, Lin)> = (0..3 * nc).map(|s| uf.find(s)).collect();
-        let residuals = uf.residuals();
-        let mut flag = vec![0u8; 3 * nc]; // 0 free, 1 plane/edge, 2 derived
-        let mut is_plane_slot = vec![false; 3 * nc];
-        for (b, facet) in conn.boundary.iter().enumerate() {
-            is_plane_slot[found[slot(
-                chart_vertex(facet.tet, facet.vertices[0]),
-                labels[b].dimension(),
-            )]
-            .0] = true;
-        }
-        for s in 0..3 * nc {
-            if constrained[s] {
-                flag[found[s].0] = 1;
-            }
-        }
-        for (r, c, _) in &residuals {
-            if *c != 0.0 && flag[*r] == 0 {
-                flag[*r] = 2;
-            }
-        }
-        let mut g0_of_root = vec![usize::MAX; 3 * nc];
-        let mut g0_roots = Vec::new();
-        for r in 0..3 * nc {
-            if found[r].0 == r && flag[r] != 0 {
-                g0_of_root[r] = g0_roots.len();
-                g0_roots.push(r);
-            }
-        }
-        let nh = g0_roots.len();
-        let nt = 3 * cut.patch_count;
-        let n0 = nh + nt;
-        let rows: Vec<Vec<(usize, f64)>> = residuals
-            .iter()
-            .map(|(r, c, l)| {
-                let mut row: Vec<(usize, f64)> = l.iter().map(|&(k, v)| (nh + k, v)).collect();
-                if *c != 0.0 {
-                    row.push((g0_of_root[*r], *c));
-                }
-                row
-            })
-            .collect();
-        let priority: Vec<u8> = (0..n0)
-            .map(|i| {
-                if i >= nh {
-                    1
-                } else if flag[g0_roots[i]] == 2 {
-                    0
-                } else {
-                    2
-                }
-            })
-            .collect();
-        let reduction = reduce(n0, &rows, &priority);
-
-        let mut variables: Vec<ReducedVariable> = reduction
-            .free
-            .iter()
-            .map(|&i| {
-                let kind = if i >= nh {
-                    VariableKind::Translation {
-                        cut_patch: (i - nh) / 3,
-                        component: (i - nh) % 3,
-                    }
-                } else if flag[g0_roots[i]] == 2 {
-                    VariableKind::Derived
-                } else if is_plane_slot[g0_roots[i]] {
-                    VariableKind::Plane {
-                        patches: Vec::new(),
-                        dimension: g0_roots[i] % 3,
-                    }
-                } else {
-                    VariableKind::EdgeLine {
-                        dimension: g0_roots[i] % 3,
-                    }
-                };
-                ReducedVariable { kind }
-            })
-            .collect();
-        let mut patch_planes = vec![Vec::new(); input.patch_count];
-        for (b, facet) in conn.boundary.iter().enumerate() {
-            let p = input.patch_of[b];
-            if !patch_planes[p].is_empty() {
-                continue;
-            }
-            let s = slot(
-                chart_vertex(facet.tet, facet.vertices[0]),
-                labels[b].dimension(),
-            );
-            let (r, sign, off) = &found[s];
-            let mut expr: Vec<(usize, f64)> = reduction.expression[g0_of_root[*r]]
-                .iter()
-                .map(|&(j, c)| (j, sign * c))
-                .collect();
-            for &(k, v) in off {
-                expr.extend(
-                    reduction.expression[nh + k]
-                        .iter()
-                        .map(|&(j, c)| (j, v * c)),
-                );
-            }
-            let expr = merge_terms(expr);
-            if let [(j, _)] = expr[..] {
-                if let VariableKind::Plane { patches, .. } = &mut variables[j].kind {
-                    patches.push(p);
-                }
-            }
-            patch_planes[p] = expr;
-        }
-
-        // Free coordinates: roots not global; three of them are pinned.
-        let mut local_of_root = vec![usize::MAX; 3 * nc];
-        let pins = choose_pins(mesh, cut, &found, &flag);
-        let mut pinned_value = HashMap::new();
-        for &(s, r) in &pins {
-            // s = sign r + off, with off empty by choice of the pin.
-            pinned_value.insert(r, found[s].1 * map[s / 3][s % 3]);
-        }
-        let mut locals = 0;
-        for r in 0..3 * nc {
-            if found[r].0 == r && flag[r] == 0 && !pinned_value.contains_key(&r) {
-                local_of_root[r] = locals;
-                locals += 1;
-            }
-        }
-        let ng = reduction.free.len();
-        let global_expr = |g0: usize| {
-            reduction.expression[g0]
-                .iter()
-                .map(|&(j, c)| (locals + j, c))
-        };
-        let mut row_start = Vec::with_capacity(3 * nc + 1);
-        let mut row_entries = Vec::new();
-        let mut row_constant = vec![0.0; 3 * nc];
-        row_start.push(0);
-        for s in 0..3 * nc {
-            let (r, sign, off) = &found[s];
-            let mut entries: Vec<(usize, f64)> = Vec::new();
-            if local_of_root[*r] != usize::MAX {
-                entries.push((local_of_root[*r], *sign));
-            } else if let Some(v) = pinned_value.get(r) {
-                row_constant[s] = sign * v;
-            } else {
-                entries.extend(global_expr(g0_of_root[*r]).map(|(j, c)| (j, sign * c)));
-            }
-            for &(k, v) in off {
-                entries.extend(global_expr(nh + k).map(|(j, c)| (j, v * c)));
-            }
-            row_entries.extend(merge_terms(entries));
-            row_start.push(row_entries.len());
-        }
-        let translation_rows = (0..nt)
+        check_input(input)?;
+        let mut relations = eliminate(input);
+        let classes = classify(input, &mut relations);
+        let reduction = reduce_globals(&classes, input.cut.patch_count);
+        let mut variables = reduced_variables(&classes, &reduction);
+        let patch_planes = patch_planes(input, &classes, &reduction, &mut variables);
+        let rows = slot_rows(input, &classes, &reduction);
+        let nh = classes.g0_roots.len();
+        let translation_rows = (0..3 * input.cut.patch_count)
             .map(|k| reduction.expression[nh + k].clone())
             .collect();
 
-        let n = locals + ng;
+        let n = rows.locals + reduction.free.len();
         let (entries, rhs) = assemble(
-            mesh,
-            chart,
-            quaternions,
-            &row_start,
-            &row_entries,
-            &row_constant,
+            input.mesh,
+            &input.cut.chart,
+            input.quaternions,
+            &rows.row_start,
+            &rows.row_entries,
+            &rows.row_constant,
             n,
         );
         let factor = Factor::from_lower(n, &entries)?;
         let mut unconstrained = rhs.clone();
         factor.solve_in_place(&mut unconstrained, 1);
         Ok(AlignmentSystem {
-            chart_vertices: nc,
-            locals,
+            chart_vertices: input.cut.chart.vertex_count(),
+            locals: rows.locals,
             variables,
-            row_start,
-            row_entries,
-            row_constant,
+            row_start: rows.row_start,
+            row_entries: rows.row_entries,
+            row_constant: rows.row_constant,
             translation_rows,
             patch_planes,
-            edge_constraints,
+            edge_constraints: relations.edge_constraints,
             factor,
             rhs,
             unconstrained,
@@ -549,11 +722,11 @@ fn choose_pins(
     mesh: &TetMesh,
     cut: &Cut,
     found: &[(usize, f64, Lin)],
-    flag: &[u8],
+    role: &[Role],
 ) -> Vec<(usize, usize)> {
     let conn = mesh.conn();
     let nc = cut.chart.vertex_count();
-    let ok = |s: usize| flag[found[s].0] == 0 && found[s].2.is_empty();
+    let ok = |s: usize| role[found[s].0] == Role::Free && found[s].2.is_empty();
     let interior = (0..nc).find(|&c| {
         !conn.vertex_on_boundary[cut.chart.vertex_origin[c]] && (0..3).all(|k| ok(3 * c + k))
     });

@@ -407,104 +407,156 @@ impl Sweeps<'_, '_> {
                 }
                 let around = self.adjacency.of(v);
                 let x = hex.positions[v];
-                let Some((e0, g)) = local(hex, around, &x, eps) else {
+                let Some(step) = self.step(hex, around, v, &x, eps, roles) else {
                     continue;
                 };
-                let h = local_length(hex, around, v);
-                // A vertex with no length around it (NaN or zero) cannot step,
-                // and one whose energy a whole edge length would change by less
-                // than STATIONARY (to first order) is at rest already.
-                if h.is_nan() || h <= 0.0 || g.norm() * h <= STATIONARY * e0 {
+                let Some((y, new_sj)) =
+                    self.line_search(hex, around, v, &x, &step, eps, origin, roles, sj)
+                else {
                     continue;
-                }
-                let normal = if roles[v] == Role::Sliding {
-                    Some(self.project(&x, v).1)
-                } else {
-                    None
                 };
-                let tangent = |d: Vec3| match normal {
-                    Some(n) => d - n * n.dot(&d),
-                    None => d,
-                };
-                let mut d = newton_direction(hex, around, &x, eps, h, &g).map(tangent);
-                let gt = tangent(g);
-                if d.is_none_or(|d| d.dot(&gt) >= 0.0) {
-                    let len = gt.norm();
-                    if len == 0.0 {
-                        continue;
-                    }
-                    d = Some(-gt / len * (0.1 * h));
+                for (&(hh, _), q) in around.iter().zip(new_sj) {
+                    sj[hh] = q;
                 }
-                let mut d = d.expect("set above");
-                let cap = 0.3 * h;
-                if d.norm() > cap {
-                    d *= cap / d.norm();
-                }
-                let mut t = 1.0;
-                for _ in 0..HALVINGS {
-                    let mut y = x + d * t;
-                    if let Some((x0, reach)) = origin[v] {
-                        if (y - x0).norm() > reach {
-                            t *= 0.5;
-                            continue;
-                        }
-                    }
-                    if roles[v] == Role::Sliding {
-                        let mut hint = self.hints[v];
-                        y = self
-                            .query
-                            .expect("sliding vertices only with a surface")
-                            .project(&y, &mut hint)
-                            .0;
-                        // A projection far from the step jumped to another sheet.
-                        let jumped = (y - x).norm() > 2.0 * (d * t).norm() + 1e-12 * h;
-                        let at_crease = self.query.is_some_and(|q| {
-                            q.crease_distance(&y, self.crease_hint) < CREASE_GAP * h
-                        });
-                        if jumped || at_crease {
-                            t *= 0.5;
-                            continue;
-                        }
-                        self.hints[v] = hint;
-                    }
-                    let better = local_energy(hex, around, &y, eps).is_some_and(|e| e < e0);
-                    let new_sj: Option<Vec<f64>> = better.then(|| {
-                        around
-                            .iter()
-                            .map(|&(hh, k)| hex_scaled_jacobian(&corners(hex, hh, k, &y)))
-                            .collect()
-                    });
-                    let ok = new_sj.as_ref().is_some_and(|s| {
-                        around
-                            .iter()
-                            .zip(s)
-                            .all(|(&(hh, _), &q)| q >= sj[hh].min(self.floor))
-                    });
-                    if ok {
-                        for (&(hh, _), q) in around.iter().zip(new_sj.expect("ok")) {
-                            sj[hh] = q;
-                        }
-                        hex.positions[v] = y;
-                        out.accepted_steps += 1;
-                        if (y - x).norm() > REST * h {
-                            next_active[v] = true;
-                            for &(hh, _) in around {
-                                for &u in &hex.hexes[hh] {
-                                    if roles[u] != Role::Fixed {
-                                        next_active[u] = true;
-                                    }
-                                }
+                hex.positions[v] = y;
+                out.accepted_steps += 1;
+                if (y - x).norm() > REST * step.h {
+                    next_active[v] = true;
+                    for &(hh, _) in around {
+                        for &u in &hex.hexes[hh] {
+                            if roles[u] != Role::Fixed {
+                                next_active[u] = true;
                             }
                         }
-                        break;
                     }
-                    t *= 0.5;
                 }
             }
             active = next_active;
         }
         Ok(())
     }
+
+    /// The step vertex `v` at `x` tries: the Newton direction of its local
+    /// energy (along the surface for a sliding vertex), else steepest
+    /// descent, capped at 0.3 local lengths; `None` at rest.
+    fn step(
+        &mut self,
+        hex: &HexMesh,
+        around: &[(usize, usize)],
+        v: usize,
+        x: &Vec3,
+        eps: f64,
+        roles: &[Role],
+    ) -> Option<Step> {
+        let (e0, g) = local(hex, around, x, eps)?;
+        let h = local_length(hex, around, v);
+        // A vertex with no length around it (NaN or zero) cannot step,
+        // and one whose energy a whole edge length would change by less
+        // than STATIONARY (to first order) is at rest already.
+        if h.is_nan() || h <= 0.0 || g.norm() * h <= STATIONARY * e0 {
+            return None;
+        }
+        let normal = if roles[v] == Role::Sliding {
+            Some(self.project(x, v).1)
+        } else {
+            None
+        };
+        let tangent = |d: Vec3| match normal {
+            Some(n) => d - n * n.dot(&d),
+            None => d,
+        };
+        let mut d = newton_direction(hex, around, x, eps, h, &g).map(tangent);
+        let gt = tangent(g);
+        if d.is_none_or(|d| d.dot(&gt) >= 0.0) {
+            let len = gt.norm();
+            if len == 0.0 {
+                return None;
+            }
+            d = Some(-gt / len * (0.1 * h));
+        }
+        let mut d = d.expect("set above");
+        let cap = 0.3 * h;
+        if d.norm() > cap {
+            d *= cap / d.norm();
+        }
+        Some(Step { energy: e0, h, d })
+    }
+
+    /// Halves `step` until the position lowers the local energy and keeps
+    /// every hex around at or above the floor (a sliding vertex projected
+    /// back, neither jumping to another sheet nor reaching a crease; a
+    /// released one within its reach): that position and the new scaled
+    /// Jacobians of the hexes around, or `None` after [`HALVINGS`] tries.
+    #[allow(clippy::too_many_arguments)]
+    fn line_search(
+        &mut self,
+        hex: &HexMesh,
+        around: &[(usize, usize)],
+        v: usize,
+        x: &Vec3,
+        step: &Step,
+        eps: f64,
+        origin: &[Option<(Vec3, f64)>],
+        roles: &[Role],
+        sj: &[f64],
+    ) -> Option<(Vec3, Vec<f64>)> {
+        let Step { energy: e0, h, d } = *step;
+        let mut t = 1.0;
+        for _ in 0..HALVINGS {
+            let mut y = x + d * t;
+            if let Some((x0, reach)) = origin[v] {
+                if (y - x0).norm() > reach {
+                    t *= 0.5;
+                    continue;
+                }
+            }
+            if roles[v] == Role::Sliding {
+                let mut hint = self.hints[v];
+                y = self
+                    .query
+                    .expect("sliding vertices only with a surface")
+                    .project(&y, &mut hint)
+                    .0;
+                // A projection far from the step jumped to another sheet.
+                let jumped = (y - x).norm() > 2.0 * (d * t).norm() + 1e-12 * h;
+                let at_crease = self
+                    .query
+                    .is_some_and(|q| q.crease_distance(&y, self.crease_hint) < CREASE_GAP * h);
+                if jumped || at_crease {
+                    t *= 0.5;
+                    continue;
+                }
+                self.hints[v] = hint;
+            }
+            let better = local_energy(hex, around, &y, eps).is_some_and(|e| e < e0);
+            let new_sj: Option<Vec<f64>> = better.then(|| {
+                around
+                    .iter()
+                    .map(|&(hh, k)| hex_scaled_jacobian(&corners(hex, hh, k, &y)))
+                    .collect()
+            });
+            let ok = new_sj.as_ref().is_some_and(|s| {
+                around
+                    .iter()
+                    .zip(s)
+                    .all(|(&(hh, _), &q)| q >= sj[hh].min(self.floor))
+            });
+            if ok {
+                return Some((y, new_sj.expect("ok")));
+            }
+            t *= 0.5;
+        }
+        None
+    }
+}
+
+/// A vertex's tried step: its local energy before, its local length, the
+/// displacement at full length.
+#[derive(Debug, Clone, Copy)]
+struct Step {
+    energy: f64,
+    h: f64,
+    d: Vec3,
 }
 
 /// Keeps only the active vertices within one ring of a hex below `target`.

@@ -148,33 +148,32 @@ fn edge_crossings(
     out
 }
 
-/// Patches, corners and edges of `labels` on `mesh` opened along `cut`,
-/// with `rotations` the transition rotation of each cut patch.
-pub fn label_structure(
-    mesh: &TetMesh,
-    cut: Option<&Cut>,
-    rotations: &[CubeRotation],
-    labels: &[Option<Axis>],
-) -> LabelStructure {
+/// Per boundary edge: its crossing (see [`edge_crossings`]).
+type Crossings = [Option<([usize; 2], CubeRotation)>];
+
+/// Whether the labels on the two sides of boundary edge `e` agree (through
+/// its crossing's rotation); `None` off the boundary.
+fn same_label(crossings: &Crossings, labels: &[Option<Axis>], e: usize) -> Option<bool> {
+    let ([a, b], rot) = crossings[e]?;
+    Some(matches!((labels[a], labels[b]), (Some(la), Some(lb)) if rot.apply(la) == lb))
+}
+
+fn find(parent: &mut [usize], mut x: usize) -> usize {
+    while parent[x] != x {
+        parent[x] = parent[parent[x]];
+        x = parent[x];
+    }
+    x
+}
+
+/// Patches: facets united across edges where their labels agree, numbered
+/// in facet order. Returns the patch of each facet and the count.
+fn patches(mesh: &TetMesh, crossings: &Crossings, labels: &[Option<Axis>]) -> (Vec<usize>, usize) {
     let conn = mesh.conn();
     let nb = conn.boundary.len();
-    let crossings = edge_crossings(mesh, cut, rotations);
-    let same = |e: usize| -> Option<bool> {
-        let ([a, b], rot) = crossings[e]?;
-        Some(matches!((labels[a], labels[b]), (Some(la), Some(lb)) if rot.apply(la) == lb))
-    };
-
-    // Patches: union facets across edges where their labels agree.
     let mut parent: Vec<usize> = (0..nb).collect();
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
     for e in 0..conn.edges.len() {
-        if same(e) == Some(true) {
+        if same_label(crossings, labels, e) == Some(true) {
             let ([a, b], _) = crossings[e].expect("a crossing");
             let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
             if ra != rb {
@@ -196,9 +195,12 @@ pub fn label_structure(
         }
         patch_of[b] = root_patch[r];
     }
+    (patch_of, patch_count)
+}
 
-    // Corners: walk the fan of each boundary vertex, carrying labels into
-    // the chart of its first facet.
+/// The boundary edges at each vertex (those with a crossing).
+fn boundary_edges_at(mesh: &TetMesh, crossings: &Crossings) -> Vec<Vec<usize>> {
+    let conn = mesh.conn();
     let mut vertex_edges: Vec<Vec<usize>> = vec![Vec::new(); mesh.vertex_count()];
     for e in 0..conn.edges.len() {
         if crossings[e].is_some() {
@@ -207,6 +209,17 @@ pub fn label_structure(
             }
         }
     }
+    vertex_edges
+}
+
+/// Corners: walk the fan of each boundary vertex, carrying labels into the
+/// chart of its first facet; a corner sees all three dimensions.
+fn corners(
+    mesh: &TetMesh,
+    crossings: &Crossings,
+    vertex_edges: &[Vec<usize>],
+    labels: &[Option<Axis>],
+) -> Vec<usize> {
     let mut corners = Vec::new();
     let mut to_facet: BTreeMap<usize, CubeRotation> = BTreeMap::new();
     for v in 0..mesh.vertex_count() {
@@ -240,11 +253,21 @@ pub fn label_structure(
             corners.push(v);
         }
     }
+    corners
+}
 
-    // Edges: chains of boundary edges between patches, split at corners and
-    // at vertices where the chains branch or end.
+/// Polycube edges: chains of boundary edges between patches, split at
+/// `corners` and at vertices where the chains branch or end.
+fn edge_chains(
+    mesh: &TetMesh,
+    crossings: &Crossings,
+    vertex_edges: &[Vec<usize>],
+    labels: &[Option<Axis>],
+    corners: &[usize],
+) -> Vec<Vec<usize>> {
+    let conn = mesh.conn();
     let is_feature: Vec<bool> = (0..conn.edges.len())
-        .map(|e| same(e) == Some(false))
+        .map(|e| same_label(crossings, labels, e) == Some(false))
         .collect();
     let mut degree = vec![0usize; mesh.vertex_count()];
     for e in 0..conn.edges.len() {
@@ -255,7 +278,7 @@ pub fn label_structure(
         }
     }
     let mut is_node: Vec<bool> = degree.iter().map(|&d| d != 2 && d != 0).collect();
-    for &c in &corners {
+    for &c in corners {
         is_node[c] = true;
     }
     let mut visited = vec![false; conn.edges.len()];
@@ -299,6 +322,22 @@ pub fn label_structure(
             edges.push(walk(v, e, &mut visited));
         }
     }
+    edges
+}
+
+/// Patches, corners and edges of `labels` on `mesh` opened along `cut`,
+/// with `rotations` the transition rotation of each cut patch.
+pub fn label_structure(
+    mesh: &TetMesh,
+    cut: Option<&Cut>,
+    rotations: &[CubeRotation],
+    labels: &[Option<Axis>],
+) -> LabelStructure {
+    let crossings = edge_crossings(mesh, cut, rotations);
+    let (patch_of, patch_count) = patches(mesh, &crossings, labels);
+    let vertex_edges = boundary_edges_at(mesh, &crossings);
+    let corners = corners(mesh, &crossings, &vertex_edges, labels);
+    let edges = edge_chains(mesh, &crossings, &vertex_edges, labels, &corners);
     LabelStructure {
         patch_of,
         patch_count,

@@ -34,7 +34,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use polycube_mesh::TetMesh;
+use polycube_mesh::{TetMesh, Vec3};
 use polycube_pipeline::{Axis, Cut};
 
 use crate::aligned_problem::AlignedProblem;
@@ -78,6 +78,33 @@ fn chart_vertex(mesh: &TetMesh, cut: &Cut, t: usize, v: usize) -> usize {
     cut.chart.corner(mesh.tets(), t, v)
 }
 
+/// The distinct plane expressions walls lie on (in reduced variables,
+/// free coordinates excluded), each with an id.
+#[derive(Default)]
+struct Expressions {
+    ids: HashMap<Vec<(usize, u64)>, usize>,
+    terms: Vec<Vec<(usize, f64)>>,
+}
+
+impl Expressions {
+    /// The id of `e` (over the solve's unknowns, the first `locals` of them
+    /// free coordinates, which `e` must not use), added when new.
+    fn intern(&mut self, e: &[(usize, f64)], locals: usize) -> usize {
+        let key: Vec<(usize, u64)> = e.iter().map(|&(i, a)| (i - locals, a.to_bits())).collect();
+        let next = self.terms.len();
+        let id = *self.ids.entry(key).or_insert(next);
+        if id == next {
+            self.terms
+                .push(e.iter().map(|&(i, a)| (i - locals, a)).collect());
+        }
+        id
+    }
+}
+
+/// Ordered pairs `(low, high)` of expression ids that must stay one unit
+/// apart, each with the patch and dimension it was found at.
+type Pairs = BTreeMap<(usize, usize), (usize, usize)>;
+
 fn find(parent: &mut [usize], mut x: usize) -> usize {
     while parent[x] != x {
         parent[x] = parent[parent[x]];
@@ -110,9 +137,8 @@ fn across_voids(
     mesh: &TetMesh,
     cut: &Cut,
     tol: f64,
-    expressions: &mut HashMap<Vec<(usize, u64)>, usize>,
-    expression_terms: &mut Vec<Vec<(usize, f64)>>,
-    pairs: &mut BTreeMap<(usize, usize), (usize, usize)>,
+    expressions: &mut Expressions,
+    pairs: &mut Pairs,
 ) {
     let conn = mesh.conn();
     let nb = conn.boundary.len();
@@ -137,13 +163,7 @@ fn across_voids(
             if c != 0.0 || e.is_empty() || e.iter().any(|t| t.0 < locals) {
                 continue;
             }
-            let key: Vec<(usize, u64)> =
-                e.iter().map(|&(i, a)| (i - locals, a.to_bits())).collect();
-            let next = expression_terms.len();
-            let id = *expressions.entry(key).or_insert(next);
-            if id == next {
-                expression_terms.push(e.iter().map(|&(i, a)| (i - locals, a)).collect());
-            }
+            let id = expressions.intern(&e, locals);
             faces[p] = Some(Face {
                 component: find(&mut parent, b),
                 axis,
@@ -208,9 +228,8 @@ fn edge_lengths(
     mesh: &TetMesh,
     cut: &Cut,
     tol: f64,
-    expressions: &mut HashMap<Vec<(usize, u64)>, usize>,
-    expression_terms: &mut Vec<Vec<(usize, f64)>>,
-    pairs: &mut BTreeMap<(usize, usize), (usize, usize)>,
+    expressions: &mut Expressions,
+    pairs: &mut Pairs,
 ) {
     let conn = mesh.conn();
     let system = &problem.system;
@@ -263,12 +282,7 @@ fn edge_lengths(
         if c0 != 0.0 || e.is_empty() || e.iter().any(|t| t.0 < locals) {
             continue;
         }
-        let key: Vec<(usize, u64)> = e.iter().map(|&(i, a)| (i - locals, a.to_bits())).collect();
-        let next = expression_terms.len();
-        let expression = *expressions.entry(key).or_insert(next);
-        if expression == next {
-            expression_terms.push(e.iter().map(|&(i, a)| (i - locals, a)).collect());
-        }
+        let expression = expressions.intern(&e, locals);
         let root = find(&mut parent, i);
         ends.entry(root)
             .or_default()
@@ -286,13 +300,9 @@ fn edge_lengths(
     }
 }
 
-/// The facing-wall constraints of `problem` (see the module comment).
-pub fn order_constraints(problem: &AlignedProblem, mesh: &TetMesh, cut: &Cut) -> OrderConstraints {
-    let conn = mesh.conn();
-    let system = &problem.system;
-    let locals = system.free_coordinates();
-    let map = &problem.map;
-    let patch_of = &problem.patches.patch_of;
+/// The tolerance of every comparison of positions: 1e-9 of the stage II map's
+/// bounding-box diagonal.
+fn tolerance(map: &[Vec3]) -> f64 {
     let (lo, hi) = map
         .iter()
         .fold(([f64::MAX; 3], [f64::MIN; 3]), |(mut l, mut h), p| {
@@ -306,10 +316,15 @@ pub fn order_constraints(problem: &AlignedProblem, mesh: &TetMesh, cut: &Cut) ->
         .map(|k| (hi[k] - lo[k]).max(0.0).powi(2))
         .sum::<f64>()
         .sqrt();
-    let tol = 1e-9 * diagonal.max(f64::MIN_POSITIVE);
+    1e-9 * diagonal.max(f64::MIN_POSITIVE)
+}
 
-    // Pieces: facets of one patch joined across edges where both sides use
-    // the same chart vertices (no cut between them).
+/// Pieces: facets of one patch joined across edges where both sides use
+/// the same chart vertices (no cut between them), as a union-find forest
+/// over boundary facets.
+fn patch_pieces(problem: &AlignedProblem, mesh: &TetMesh, cut: &Cut) -> Vec<usize> {
+    let conn = mesh.conn();
+    let patch_of = &problem.patches.patch_of;
     let nb = conn.boundary.len();
     let mut parent: Vec<usize> = (0..nb).collect();
     for (b, facet) in conn.boundary.iter().enumerate() {
@@ -327,13 +342,29 @@ pub fn order_constraints(problem: &AlignedProblem, mesh: &TetMesh, cut: &Cut) ->
             }
         }
     }
+    parent
+}
 
-    let mut expressions: HashMap<Vec<(usize, u64)>, usize> = HashMap::new();
-    let mut expression_terms: Vec<Vec<(usize, f64)>> = Vec::new();
+/// The walls: per (patch, piece, dimension), the polycube edges bounding
+/// the piece where a wall along that dimension meets it, each with its
+/// plane expression, value, extent and which way the piece lies.
+fn wall_edges(
+    problem: &AlignedProblem,
+    mesh: &TetMesh,
+    cut: &Cut,
+    tol: f64,
+    pieces: &mut [usize],
+    expressions: &mut Expressions,
+) -> BTreeMap<(usize, usize, usize), Vec<WallEdge>> {
+    let conn = mesh.conn();
+    let system = &problem.system;
+    let locals = system.free_coordinates();
+    let map = &problem.map;
+    let patch_of = &problem.patches.patch_of;
     let mut groups: BTreeMap<(usize, usize, usize), Vec<WallEdge>> = BTreeMap::new();
     for (b, facet) in conn.boundary.iter().enumerate() {
         let d = problem.labels[b].dimension();
-        let piece = find(&mut parent, b);
+        let piece = find(pieces, b);
         for n in &problem.graph.neighbors[b] {
             // A polycube edge: the neighbour's label, seen from this facet's
             // frame, differs. (Comparing patches would miss the edges of a
@@ -362,13 +393,7 @@ pub fn order_constraints(problem: &AlignedProblem, mesh: &TetMesh, cut: &Cut) ->
                 {
                     continue;
                 }
-                let key: Vec<(usize, u64)> =
-                    eu.iter().map(|&(i, a)| (i - locals, a.to_bits())).collect();
-                let next = expression_terms.len();
-                let id = *expressions.entry(key).or_insert(next);
-                if id == next {
-                    expression_terms.push(eu.iter().map(|&(i, a)| (i - locals, a)).collect());
-                }
+                let id = expressions.intern(&eu, locals);
                 let value = map[cu][k];
                 let inward = map[cw][k] - value;
                 if inward.abs() <= tol {
@@ -389,10 +414,19 @@ pub fn order_constraints(problem: &AlignedProblem, mesh: &TetMesh, cut: &Cut) ->
             }
         }
     }
+    groups
+}
 
-    let mut pairs: BTreeMap<(usize, usize), (usize, usize)> = BTreeMap::new();
+/// Pairs the walls of each group that face each other across the piece:
+/// each wall edge with the nearest opposite ones until its extent is
+/// covered. Returns the number of distinct walls.
+fn facing_walls(
+    groups: &BTreeMap<(usize, usize, usize), Vec<WallEdge>>,
+    tol: f64,
+    pairs: &mut Pairs,
+) -> usize {
     let mut walls = 0;
-    for (&(patch, _, k), edges) in &groups {
+    for (&(patch, _, k), edges) in groups {
         let mut distinct: Vec<usize> = edges.iter().map(|e| e.expression).collect();
         distinct.sort_unstable();
         distinct.dedup();
@@ -442,36 +476,19 @@ pub fn order_constraints(problem: &AlignedProblem, mesh: &TetMesh, cut: &Cut) ->
             }
         }
     }
+    walls
+}
 
-    edge_lengths(
-        problem,
-        mesh,
-        cut,
-        tol,
-        &mut expressions,
-        &mut expression_terms,
-        &mut pairs,
-    );
-
-    if cut.cut_facets.is_empty() {
-        across_voids(
-            problem,
-            mesh,
-            cut,
-            tol,
-            &mut expressions,
-            &mut expression_terms,
-            &mut pairs,
-        );
-    }
-
+/// The constraint `high - low >= 1` of each pair, in reduced variables
+/// (pairs whose difference cancels dropped).
+fn constraints_of(pairs: &Pairs, expressions: &Expressions) -> Vec<OrderConstraint> {
     let mut constraints = Vec::with_capacity(pairs.len());
-    for (&(low, high), &(patch, dimension)) in &pairs {
+    for (&(low, high), &(patch, dimension)) in pairs {
         let mut terms: BTreeMap<usize, f64> = BTreeMap::new();
-        for &(j, a) in &expression_terms[high] {
+        for &(j, a) in &expressions.terms[high] {
             *terms.entry(j).or_default() += a;
         }
-        for &(j, a) in &expression_terms[low] {
+        for &(j, a) in &expressions.terms[low] {
             *terms.entry(j).or_default() -= a;
         }
         let terms: Vec<(usize, f64)> = terms.into_iter().filter(|t| t.1 != 0.0).collect();
@@ -483,7 +500,23 @@ pub fn order_constraints(problem: &AlignedProblem, mesh: &TetMesh, cut: &Cut) ->
             });
         }
     }
-    let mut wall_variables: Vec<usize> = expression_terms.iter().flatten().map(|t| t.0).collect();
+    constraints
+}
+
+/// The facing-wall constraints of `problem` (see the module comment).
+pub fn order_constraints(problem: &AlignedProblem, mesh: &TetMesh, cut: &Cut) -> OrderConstraints {
+    let tol = tolerance(&problem.map);
+    let mut pieces = patch_pieces(problem, mesh, cut);
+    let mut expressions = Expressions::default();
+    let groups = wall_edges(problem, mesh, cut, tol, &mut pieces, &mut expressions);
+    let mut pairs = Pairs::new();
+    let walls = facing_walls(&groups, tol, &mut pairs);
+    edge_lengths(problem, mesh, cut, tol, &mut expressions, &mut pairs);
+    if cut.cut_facets.is_empty() {
+        across_voids(problem, mesh, cut, tol, &mut expressions, &mut pairs);
+    }
+    let constraints = constraints_of(&pairs, &expressions);
+    let mut wall_variables: Vec<usize> = expressions.terms.iter().flatten().map(|t| t.0).collect();
     wall_variables.sort_unstable();
     wall_variables.dedup();
     OrderConstraints {
