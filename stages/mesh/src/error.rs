@@ -16,83 +16,155 @@ pub enum MeshErrorKind {
     Unsupported(String),
     /// The file ends before a section is complete.
     Truncated {
+        /// The section.
         section: String,
+        /// Entries it declares.
         expected: usize,
+        /// Entries present.
         found: usize,
     },
     /// A token that should be a number is not one.
-    BadNumber { token: String },
+    BadNumber {
+        /// The token as read.
+        token: String,
+    },
     /// Anything else malformed in the syntax of the file.
     Syntax(String),
     /// A vertex coordinate is NaN or infinite.
-    NonFiniteCoordinate { vertex: usize },
+    NonFiniteCoordinate {
+        /// The vertex.
+        vertex: usize,
+    },
     /// An element refers to a vertex that does not exist.
     IndexOutOfRange {
+        /// The element, in words.
         element: String,
+        /// The index given.
         index: i64,
+        /// Vertices in the mesh.
         vertices: usize,
     },
     /// A declared count cannot fit in the file (hostile or corrupt header).
     CountTooLarge {
+        /// The section.
         section: String,
+        /// The count declared.
         count: u64,
+        /// The most that fits.
         limit: u64,
     },
     /// The mesh has no tetrahedra.
     NoTetrahedra,
     /// A tetrahedron repeats a vertex.
-    RepeatedVertex { tet: usize },
+    RepeatedVertex {
+        /// The tetrahedron.
+        tet: usize,
+    },
     /// Two tetrahedra have the same four vertices.
-    DuplicateTet { tet: usize, first: usize },
+    DuplicateTet {
+        /// The tetrahedron.
+        tet: usize,
+        /// The first element with the same vertices.
+        first: usize,
+    },
     /// A tetrahedron has (near) zero volume.
-    DegenerateTet { tet: usize, relative_volume: f64 },
+    DegenerateTet {
+        /// The tetrahedron.
+        tet: usize,
+        /// Its volume relative to a regular tet with its mean edge length.
+        relative_volume: f64,
+    },
     /// Some tetrahedra are positively and some negatively oriented.
     MixedOrientation {
+        /// Positively oriented tets.
         positive: usize,
+        /// Negatively oriented tets.
         negative: usize,
+        /// The first negatively oriented tet.
         first_negative: usize,
     },
     /// A triangle is shared by more than two tetrahedra.
-    NonManifoldFacet { vertices: [usize; 3], tets: usize },
+    NonManifoldFacet {
+        /// The triangle's vertices.
+        vertices: [usize; 3],
+        /// Tetrahedra sharing it.
+        tets: usize,
+    },
     /// A boundary edge has other than two boundary triangles.
     NonManifoldEdge {
+        /// The edge's vertices.
         vertices: [usize; 2],
+        /// Boundary triangles at it.
         boundary_facets: usize,
     },
     /// The boundary triangles around a vertex form more than one fan.
-    NonManifoldVertex { vertex: usize, fans: usize },
+    NonManifoldVertex {
+        /// The vertex.
+        vertex: usize,
+        /// The fans.
+        fans: usize,
+    },
     /// The pipeline needs one connected solid.
     SeveralComponents {
+        /// Connected components.
         components: usize,
+        /// Tets per component.
         sizes: Vec<usize>,
     },
     /// A surface triangle repeats a corner or has (near) zero area.
-    DegenerateTriangle { triangle: usize, relative_area: f64 },
+    DegenerateTriangle {
+        /// The triangle.
+        triangle: usize,
+        /// Its area relative to an equilateral triangle with its mean edge length.
+        relative_area: f64,
+    },
     /// Two surface triangles have the same three corners.
-    DuplicateTriangle { triangle: usize, first: usize },
+    DuplicateTriangle {
+        /// The triangle.
+        triangle: usize,
+        /// The first element with the same vertices.
+        first: usize,
+    },
     /// The surface has a hole: an edge that only one triangle has.
     OpenSurface {
+        /// The edge, as its two end points.
         edge: [[f64; 3]; 2],
+        /// The triangle.
         triangle: usize,
+        /// Edges with one triangle.
         open_edges: usize,
     },
     /// More than two surface triangles share an edge.
     NonManifoldSurfaceEdge {
+        /// The edge, as its two end points.
         edge: [[f64; 3]; 2],
+        /// Triangles sharing it.
         triangles: usize,
     },
     /// The surface triangles around a point fall into separate fans.
-    NonManifoldSurfaceVertex { position: [f64; 3], fans: usize },
+    NonManifoldSurfaceVertex {
+        /// The point.
+        position: [f64; 3],
+        /// The fans.
+        fans: usize,
+    },
     /// The surface cannot be oriented (it is one-sided, like a Moebius strip).
-    NonOrientable { triangle: usize },
+    NonOrientable {
+        /// The triangle.
+        triangle: usize,
+    },
     /// Two surface triangles cross each other.
     SelfIntersection {
+        /// The two triangles.
         triangles: [usize; 2],
+        /// The second triangle's line in the file, when known.
         second_line: Option<u64>,
     },
     /// The surface bounds several separate solids.
     SeveralShells {
+        /// Shells found.
         shells: usize,
+        /// A triangle of each shell.
         triangles: Vec<usize>,
     },
 }
