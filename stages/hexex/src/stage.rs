@@ -114,10 +114,11 @@ pub fn extract_hex(
     cancelled: &dyn Fn() -> Result<(), StageError>,
 ) -> Result<Extraction, StageError> {
     if !(options.tolerance > 0.0 && options.tolerance < 0.1) {
-        return Err(StageError::invalid_parameter(format!(
-            "tolerance = {} must lie in (0, 0.1) grid units",
-            options.tolerance
-        )));
+        return Err(StageError::out_of_range(
+            "tolerance",
+            options.tolerance,
+            "must lie in (0, 0.1) grid units",
+        ));
     }
     let start = Instant::now();
     let charts = TetCharts::build(mesh, cut, transitions, map, options.tolerance)?;

@@ -137,22 +137,25 @@ impl ImproveOptions {
             },
         };
         if !(o.depth > 0.0 && o.depth < 1.0) {
-            return Err(StageError::invalid_parameter(format!(
-                "depth = {} must lie in (0, 1) boundary edge lengths",
-                o.depth
-            )));
+            return Err(StageError::out_of_range(
+                "depth",
+                o.depth,
+                "must lie in (0, 1) boundary edge lengths",
+            ));
         }
         if !(o.smoothing.floor >= 0.0 && o.smoothing.floor < 1.0) {
-            return Err(StageError::invalid_parameter(format!(
-                "floor = {} must lie in [0, 1)",
-                o.smoothing.floor
-            )));
+            return Err(StageError::out_of_range(
+                "floor",
+                o.smoothing.floor,
+                "must lie in [0, 1)",
+            ));
         }
         if !(o.feature_angle_deg >= 0.0 && o.feature_angle_deg <= 180.0) {
-            return Err(StageError::invalid_parameter(format!(
-                "feature_angle = {} must lie in [0, 180] degrees",
-                o.feature_angle_deg
-            )));
+            return Err(StageError::out_of_range(
+                "feature_angle",
+                o.feature_angle_deg,
+                "must lie in [0, 180] degrees",
+            ));
         }
         Ok(o)
     }

@@ -89,9 +89,7 @@ pub fn tet_size(surface: &SurfaceMesh, params: &Params) -> Result<TetSize, Stage
         if v > 0.0 {
             Ok(v)
         } else {
-            Err(StageError::invalid_parameter(format!(
-                "{name} = {v} must be positive"
-            )))
+            Err(StageError::out_of_range(name, v, "must be positive"))
         }
     };
     let volume = surface.volume();

@@ -126,9 +126,7 @@ pub fn choose_scale(params: &Params, volume: f64, wall_gaps: &[f64]) -> Result<S
         if v > 0.0 {
             Ok(v)
         } else {
-            Err(StageError::invalid_parameter(format!(
-                "{name} = {v} must be positive"
-            )))
+            Err(StageError::out_of_range(name, v, "must be positive"))
         }
     };
     let (unit, source) = match given.first().copied() {

@@ -123,15 +123,19 @@ pub fn options_from_params(params: &Params) -> Result<UntangleOptions, StageErro
     params.check_known(&FoldoverFree.info(), &PARAMETERS)?;
     let lambda = params.f64("lambda", defaults.lambda)?;
     if !(0.0..=1.0).contains(&lambda) {
-        return Err(StageError::invalid_parameter(format!(
-            "lambda = {lambda} must lie in [0, 1]"
-        )));
+        return Err(StageError::out_of_range(
+            "lambda",
+            lambda,
+            "must lie in [0, 1]",
+        ));
     }
     let tolerance = params.f64("tolerance", defaults.tolerance)?;
     if !(tolerance >= 0.0) {
-        return Err(StageError::invalid_parameter(format!(
-            "tolerance = {tolerance} must not be negative"
-        )));
+        return Err(StageError::out_of_range(
+            "tolerance",
+            tolerance,
+            "must not be negative",
+        ));
     }
     let reference = match params.0.get("reference").map(String::as_str) {
         None | Some("input") => Reference::Input,

@@ -175,22 +175,22 @@ pub fn rounding_params(params: &Params) -> Result<RoundingParams, StageError> {
     ];
     for (name, value) in positive {
         if !(value > 0.0 && value.is_finite()) {
-            return Err(StageError::invalid_parameter(format!(
-                "{name} = {value} must be positive"
-            )));
+            return Err(StageError::out_of_range(name, value, "must be positive"));
         }
     }
     if !(p.reach >= 0.0 && p.reach.is_finite()) {
-        return Err(StageError::invalid_parameter(format!(
-            "reach = {} must not be negative",
-            p.reach
-        )));
+        return Err(StageError::out_of_range(
+            "reach",
+            p.reach,
+            "must not be negative",
+        ));
     }
     if !(p.tie_angle >= 0.0 && p.tie_angle < 90.0) {
-        return Err(StageError::invalid_parameter(format!(
-            "tie_angle = {} must lie in [0, 90) degrees",
-            p.tie_angle
-        )));
+        return Err(StageError::out_of_range(
+            "tie_angle",
+            p.tie_angle,
+            "must lie in [0, 90) degrees",
+        ));
     }
     for (name, value) in [
         ("max_unit_iterations", p.max_unit_iterations),
