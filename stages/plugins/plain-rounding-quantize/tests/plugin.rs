@@ -92,15 +92,8 @@ fn chair() -> Option<PipelineState> {
     static STATE: OnceLock<Option<PipelineState>> = OnceLock::new();
     STATE
         .get_or_init(|| {
-            let path = Path::new(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../../../../shared/models/chair.mesh"
-            ));
-            if !path.exists() {
-                eprintln!("skipping: {} is missing", path.display());
-                return None;
-            }
-            let raw = polycube_mesh::io::read_path(path).expect("the chair reads");
+            let path = polycube_testkit::model_path("chair.mesh")?;
+            let raw = polycube_mesh::io::read_path(&path).expect("the chair reads");
             let mut state = PipelineState::new(Arc::new(
                 PreparedMesh::prepare(&raw).expect("the chair validates"),
             ));
