@@ -35,10 +35,7 @@ const PEER: [(&str, usize, f64, f64); 11] = [
 ];
 
 fn main() {
-    let shared = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ));
+    let shared = polycube_testkit::models_dir();
     let mut models: Vec<PathBuf> = std::env::args()
         .skip(1)
         .filter(|a| !a.starts_with('-'))

@@ -84,15 +84,7 @@ pub fn clean_up(
     let corners: Vec<[usize; 3]> = conn
         .boundary
         .iter()
-        .map(|b| {
-            b.vertices.map(|v| {
-                let k = mesh.tets()[b.tet]
-                    .iter()
-                    .position(|&x| x == v)
-                    .expect("vertex of its tet");
-                cut.chart.tet_vertices[b.tet][k]
-            })
-        })
+        .map(|b| b.vertices.map(|v| cut.chart.corner(mesh.tets(), b.tet, v)))
         .collect();
     let mut normals = Vec::with_capacity(corners.len());
     let mut areas = Vec::with_capacity(corners.len());

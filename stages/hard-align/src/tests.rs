@@ -12,10 +12,7 @@ use crate::stage::{HardAlignOptions, HardAlignResult, hard_align};
 use crate::transitions::{cut_edge_compositions, round_transitions};
 
 fn models() -> PathBuf {
-    PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models"
-    ))
+    polycube_testkit::models_dir()
 }
 
 /// The state after a cut and an extrinsic labelling with the identity field
@@ -370,7 +367,7 @@ fn the_stage_writes_map_transitions_and_report_and_refuses_bad_parameters() {
     ));
     let unknown = Params::from_pairs([("omega", "3")]);
     assert!(
-        matches!(run_stage(&stage, &state, &unknown, &mut ctx), Err(StageError::InvalidParameter(m)) if m.contains("omega"))
+        matches!(run_stage(&stage, &state, &unknown, &mut ctx), Err(StageError::InvalidParameter(m)) if m.to_string().contains("omega"))
     );
     let next = run_stage(&stage, &state, &Params::default(), &mut ctx).expect("stage II");
     assert_eq!(next.map_stage, Some(StageKind::HardAlign));

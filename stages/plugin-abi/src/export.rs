@@ -61,7 +61,8 @@ impl FnStage {
             kind,
             name: name.to_string(),
             version: version.to_string(),
-            origin: polycube_pipeline::Origin::Builtin,
+            // The host replaces this with the library's path when it loads it.
+            origin: polycube_pipeline::Origin::Plugin(String::new()),
         };
         FnStage { info, run }
     }
@@ -177,7 +178,7 @@ struct Context {
     cache: StageCache,
     /// The last mesh decoded, with its message: consecutive calls on one mesh
     /// (rounding steps) then skip rebuilding connectivity and topology.
-    mesh: Option<(polycube_proto::pb::PreparedMesh, Arc<PreparedMesh>)>,
+    mesh: Option<(polycube_convert::pb::PreparedMesh, Arc<PreparedMesh>)>,
 }
 
 unsafe extern "C" fn create_entry(
@@ -300,9 +301,9 @@ fn run_decoded(
             "the host passed an incompatible host struct".into(),
         ));
     }
-    let params = codec::decode_params(params).map_err(StageError::Failed)?;
-    let state =
-        codec::decode_state_reusing(state, &mut context.mesh).map_err(StageError::Failed)?;
+    let params = codec::decode_params(params).map_err(|e| StageError::Failed(e.to_string()))?;
+    let state = codec::decode_state_reusing(state, &mut context.mesh)
+        .map_err(|e| StageError::Failed(e.to_string()))?;
     // SAFETY: the ABI makes cancel_flag a live AtomicBool for the whole call;
     // AtomicBool has the size and alignment of a byte.
     let cancelled = unsafe { &*(host.cancel_flag as *const AtomicBool) };
@@ -364,10 +365,9 @@ pub fn status_of(e: &StageError) -> i32 {
 /// host rebuilds the same error from status and message.
 fn error_message(e: StageError) -> String {
     match e {
-        StageError::Precondition(m)
-        | StageError::InvalidParameter(m)
-        | StageError::Unimplemented(m)
-        | StageError::Failed(m) => m,
+        StageError::Precondition(p) => p.to_string(),
+        StageError::InvalidParameter(p) => p.to_string(),
+        StageError::Unimplemented(m) | StageError::Failed(m) => m,
         StageError::Cancelled => String::new(),
         unusable @ StageError::Unusable { .. } => unusable.to_string(),
     }

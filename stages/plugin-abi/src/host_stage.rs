@@ -97,8 +97,8 @@ impl PluginStage {
             self.library.path.display()
         );
         match status {
-            ffi::STATUS_PRECONDITION => StageError::Precondition(message),
-            ffi::STATUS_INVALID_PARAMETER => StageError::InvalidParameter(message),
+            ffi::STATUS_PRECONDITION => StageError::precondition(message),
+            ffi::STATUS_INVALID_PARAMETER => StageError::invalid_parameter(message),
             ffi::STATUS_CANCELLED => StageError::Cancelled,
             ffi::STATUS_UNIMPLEMENTED => StageError::Unimplemented(message),
             ffi::STATUS_FAILED => StageError::Failed(format!("{who} failed {during}: {message}")),
@@ -167,8 +167,13 @@ impl Stage for PluginStage {
         } else {
             codec::decode_answer(&answer, &state.mesh)
         };
-        let next = decoded
-            .map_err(|e| self.error(ffi::STATUS_FAILED, e.as_bytes(), "with an invalid answer"))?;
+        let next = decoded.map_err(|e| {
+            self.error(
+                ffi::STATUS_FAILED,
+                e.to_string().as_bytes(),
+                "with an invalid answer",
+            )
+        })?;
         check_answer(self.info.kind, state, next)
             .map_err(|e| self.error(ffi::STATUS_FAILED, e.as_bytes(), "with an invalid answer"))
     }

@@ -23,10 +23,7 @@ use polycube_pipeline::{
 };
 
 fn main() {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models/bench"
-    ));
+    let dir = polycube_testkit::bench_dir();
     if !dir.exists() {
         eprintln!("skipping: {} is missing", dir.display());
         return;
@@ -167,13 +164,7 @@ fn plain_rounding(state: &PipelineState, params: &Params) -> (f64, usize) {
         Ok(p) => p,
         Err(_) => return (f64::NAN, usize::MAX),
     };
-    match polycube_quantize::quantize(
-        &prepared,
-        state,
-        params,
-        polycube_quantize::Method::Plain,
-        &|| Ok(()),
-    ) {
+    match polycube_plugin_plain_rounding::plain_quantize(&prepared, state, params, &|| Ok(())) {
         Ok(o) => (o.quantized.volume, o.quantized.collapsed_patches()),
         Err(_) => (f64::NAN, usize::MAX),
     }

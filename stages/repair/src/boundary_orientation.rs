@@ -23,6 +23,7 @@ use nalgebra::Matrix3;
 use polycube_mesh::{TetMesh, Vec3};
 use polycube_pipeline::{Axis, Chart};
 
+use crate::error::RepairError;
 use crate::forced_degeneracy::shares_pinned_value;
 use crate::reduced_map::ReducedMap;
 
@@ -57,7 +58,7 @@ impl FacetElements {
         reduced: &ReducedMap,
         map: &[Vec3],
         scale: f64,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, RepairError> {
         let input_volume = mesh.volume();
         let mut out = FacetElements::default();
         for (b, facet) in mesh.conn().boundary.iter().enumerate() {
@@ -65,14 +66,19 @@ impl FacetElements {
                 .get(b)
                 .copied()
                 .flatten()
-                .ok_or_else(|| format!("boundary facet {b} has no label"))?;
-            let tet = mesh.tets()[facet.tet];
-            let mut corners = [0; 3];
-            for (k, v) in facet.vertices.iter().enumerate() {
-                let local = tet.iter().position(|u| u == v).ok_or_else(|| {
-                    format!("boundary facet {b} has a vertex its tet does not hold")
+                .ok_or(RepairError::Unlabelled {
+                    facet: b,
+                    mesh_facet: None,
                 })?;
-                corners[k] = chart.tet_vertices[facet.tet][local];
+            let mut corners = [0; 3];
+            for (k, &v) in facet.vertices.iter().enumerate() {
+                corners[k] = chart.try_corner(mesh.tets(), facet.tet, v).ok_or(
+                    RepairError::VertexNotInTet {
+                        facet: b,
+                        vertex: v,
+                        tet: facet.tet,
+                    },
+                )?;
             }
             let d = axis.dimension();
             if !shares_pinned_value(reduced, &corners, d) {
@@ -101,7 +107,7 @@ impl FacetElements {
             let inverse = m
                 .try_inverse()
                 .filter(|_| facet.area > 0.0)
-                .ok_or_else(|| format!("boundary facet {b} has no area"))?;
+                .ok_or(RepairError::NoArea(b))?;
             out.corners.push(corners);
             out.offset.push(outward * (height * scale));
             out.inverse_reference.push(inverse);
@@ -211,10 +217,9 @@ pub fn folded_boundary_facets(
             let Some(axis) = labels.get(*b).copied().flatten() else {
                 return false;
             };
-            let tet = mesh.tets()[facet.tet];
             let p = facet.vertices.map(|v| {
-                let local = tet.iter().position(|&u| u == v).unwrap_or(0);
-                map[chart.tet_vertices[facet.tet][local]]
+                let c = chart.try_corner(mesh.tets(), facet.tet, v);
+                map[c.unwrap_or(chart.tet_vertices[facet.tet][0])]
             });
             !(signed_area(&p, &axis_vector(axis)) > 0.0)
         })

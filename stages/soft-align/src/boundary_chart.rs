@@ -41,15 +41,7 @@ impl BoundaryChart {
         let chart_vertices: Vec<[usize; 3]> = conn
             .boundary
             .iter()
-            .map(|b| {
-                b.vertices.map(|v| {
-                    let k = tets[b.tet]
-                        .iter()
-                        .position(|&w| w == v)
-                        .expect("facet vertex in its tet");
-                    chart.tet_vertices[b.tet][k]
-                })
-            })
+            .map(|b| b.vertices.map(|v| chart.corner(tets, b.tet, v)))
             .collect();
         let mut by_edge: HashMap<(usize, usize), Vec<(usize, usize)>> =
             HashMap::with_capacity(2 * nb);

@@ -53,10 +53,7 @@ fn main() {
     if args.first().map(String::as_str) == Some("--child") {
         return child(Path::new(&args[1]), args[2].parse().expect("a tet count"));
     }
-    let shared = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../../shared/models/bench"
-    ));
+    let shared = polycube_testkit::bench_dir();
     let mut models: Vec<PathBuf> = args
         .iter()
         .map(|a| {
