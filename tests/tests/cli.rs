@@ -415,7 +415,10 @@ fn run_takes_the_hex_size_as_a_count_or_an_edge_length_and_reports_the_edges() {
     assert!((250.0..=1000.0).contains(&hexes), "500 asked, {hexes} made");
     assert_eq!(few["quantization"]["scale_from"], "hexes", "{few}");
     let edges = &final_["edge_length"];
-    let (min, mean) = (edges["min"].as_f64().unwrap(), edges["mean"].as_f64().unwrap());
+    let (min, mean) = (
+        edges["min"].as_f64().unwrap(),
+        edges["mean"].as_f64().unwrap(),
+    );
     assert!(0.0 < min && min <= mean, "{edges}");
 
     // An edge length half the coarse one's gives about eight times the hexes.
@@ -424,7 +427,10 @@ fn run_takes_the_hex_size_as_a_count_or_an_edge_length_and_reports_the_edges() {
     let (_, many) = run_model(&bent, &fine, &["--size", &half]);
     assert_eq!(many["quantization"]["scale_from"], "edge_length", "{many}");
     let ratio = many["improve_hex"]["final"]["hexes"].as_f64().unwrap() / hexes;
-    assert!((4.0..=16.0).contains(&ratio), "half the edge gave {ratio} times the hexes");
+    assert!(
+        (4.0..=16.0).contains(&ratio),
+        "half the edge gave {ratio} times the hexes"
+    );
 
     let dir = coarse.0.display().to_string();
     let model = bent.display().to_string();

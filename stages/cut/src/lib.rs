@@ -13,8 +13,8 @@ use std::sync::Arc;
 
 use polycube_mesh::TetMesh;
 use polycube_pipeline::{
-    Cut, Origin, ParamSpec, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
-    StageKind, check_params,
+    Cut, ParamSpec, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
+    check_params,
 };
 
 pub use chart::{ChartSurface, chart_boundary_surfaces, cut_open_chart};
@@ -77,12 +77,7 @@ pub struct SpanningTreeCut;
 
 impl Stage for SpanningTreeCut {
     fn info(&self) -> StageInfo {
-        StageInfo {
-            kind: StageKind::Cut,
-            name: "spanning-tree".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            origin: Origin::Builtin,
-        }
+        StageInfo::builtin(StageKind::Cut, "spanning-tree", env!("CARGO_PKG_VERSION"))
     }
 
     /// None: the cut is determined by the mesh.

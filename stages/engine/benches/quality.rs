@@ -41,7 +41,11 @@ fn main() {
         .filter(|a| !a.starts_with('-'))
         .map(|a| {
             let p = PathBuf::from(&a);
-            if p.exists() { p } else { shared.join(format!("{a}.mesh")) }
+            if p.exists() {
+                p
+            } else {
+                shared.join(format!("{a}.mesh"))
+            }
         })
         .collect();
     if models.is_empty() {
@@ -136,7 +140,11 @@ fn run_model(
         None => "-".into(),
     };
     let (p_hex, p_min, p_mean) = peer.map_or(("-".into(), "-".into(), "-".into()), |p| {
-        (p.1.to_string(), format!("{:.3}", p.2), format!("{:.3}", p.3))
+        (
+            p.1.to_string(),
+            format!("{:.3}", p.2),
+            format!("{:.3}", p.3),
+        )
     });
     println!(
         "{name:<16} {size:>8} | {:>6} {:>6} {:>6} {:>7} {:>6} {total:>8.2} {:>6.1} | {p_hex:>6} {p_min:>6} {p_mean:>6} | {verdict}",

@@ -5,8 +5,8 @@ use std::time::Instant;
 
 use polycube_mesh::Vec3;
 use polycube_pipeline::{
-    Axis, Origin, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError,
-    StageInfo, StageKind, Transition, check_params,
+    Axis, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
+    StageKind, Transition, check_params,
 };
 
 use crate::cleanup::{CleanupReport, clean_up};
@@ -401,12 +401,11 @@ pub const PARAMETERS: [ParamSpec; 5] = [
 
 impl Stage for GregsonPoisson {
     fn info(&self) -> StageInfo {
-        StageInfo {
-            kind: StageKind::HardAlign,
-            name: "gregson-poisson".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            origin: Origin::Builtin,
-        }
+        StageInfo::builtin(
+            StageKind::HardAlign,
+            "gregson-poisson",
+            env!("CARGO_PKG_VERSION"),
+        )
     }
 
     fn parameters(&self) -> Option<&'static [ParamSpec]> {

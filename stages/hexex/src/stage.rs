@@ -7,8 +7,8 @@ use std::time::Instant;
 use polycube_mesh::{HexMesh, TetMesh, Vec3};
 use polycube_pipeline::labeling::state_label_structure;
 use polycube_pipeline::{
-    Cut, Origin, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError,
-    StageInfo, StageKind, Transition, check_params,
+    Cut, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
+    StageKind, Transition, check_params,
 };
 use serde_json::{Value, json};
 
@@ -259,12 +259,11 @@ pub const PARAMETERS: [ParamSpec; 2] = [
 
 impl Stage for ExtractHex {
     fn info(&self) -> StageInfo {
-        StageInfo {
-            kind: StageKind::ExtractHex,
-            name: "polycube-hexex".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            origin: Origin::Builtin,
-        }
+        StageInfo::builtin(
+            StageKind::ExtractHex,
+            "polycube-hexex",
+            env!("CARGO_PKG_VERSION"),
+        )
     }
 
     fn parameters(&self) -> Option<&'static [ParamSpec]> {

@@ -15,7 +15,7 @@ use std::time::Instant;
 use polycube_hexex::{QualityReport, Summary, hex_quality, histogram_json, quality_report};
 use polycube_mesh::HexMesh;
 use polycube_pipeline::{
-    Origin, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
+    ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
     StageKind,
 };
 use serde_json::{Value, json};
@@ -355,12 +355,11 @@ pub struct PadAndSmooth;
 
 impl Stage for PadAndSmooth {
     fn info(&self) -> StageInfo {
-        StageInfo {
-            kind: StageKind::ImproveHex,
-            name: "pad-and-smooth".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            origin: Origin::Builtin,
-        }
+        StageInfo::builtin(
+            StageKind::ImproveHex,
+            "pad-and-smooth",
+            env!("CARGO_PKG_VERSION"),
+        )
     }
 
     fn parameters(&self) -> Option<&'static [ParamSpec]> {

@@ -126,6 +126,19 @@ pub struct StageInfo {
     pub origin: Origin,
 }
 
+impl StageInfo {
+    /// The info of a built-in implementation; `version` is its crate's
+    /// (`env!("CARGO_PKG_VERSION")` where it is called).
+    pub fn builtin(kind: StageKind, name: &str, version: &str) -> StageInfo {
+        StageInfo {
+            kind,
+            name: name.into(),
+            version: version.into(),
+            origin: Origin::Builtin,
+        }
+    }
+}
+
 pub use crate::error::{ParamError, Precondition, StageError};
 
 /// Stage parameters as name-value strings: the one form that crosses the

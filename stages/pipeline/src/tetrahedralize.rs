@@ -13,7 +13,7 @@ use serde_json::{Value, json};
 use polycube_mesh::{PreparedMesh, RawMesh, SurfaceMesh};
 
 use crate::stage::{
-    Origin, ParamSpec, ParamType, Params, RunContext, Stage, StageError, StageInfo, StageKind,
+    ParamSpec, ParamType, Params, RunContext, Stage, StageError, StageInfo, StageKind,
 };
 use crate::state::{PipelineState, model_report, surface_report};
 
@@ -150,12 +150,11 @@ pub struct TetInput;
 
 impl Stage for TetInput {
     fn info(&self) -> StageInfo {
-        StageInfo {
-            kind: StageKind::Tetrahedralize,
-            name: "tet-input".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            origin: Origin::Builtin,
-        }
+        StageInfo::builtin(
+            StageKind::Tetrahedralize,
+            "tet-input",
+            env!("CARGO_PKG_VERSION"),
+        )
     }
 
     /// The size parameters a tetrahedralizer takes, so one command line

@@ -6,9 +6,9 @@ use std::sync::Arc;
 
 use prost::Message;
 
+use polycube_convert::pb;
 use polycube_mesh::PreparedMesh;
 use polycube_pipeline::{Params, PipelineState};
-use polycube_convert::pb;
 
 /// Why bytes from the other side of the ABI do not decode.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -86,7 +86,8 @@ pub fn decode_state_reusing(
     let mesh = match cached {
         Some((known, mesh)) if *known == mesh_pb => mesh.clone(),
         _ => {
-            let mesh = Arc::new(polycube_convert::mesh_from_proto(mesh_pb.clone()).map_err(invalid)?);
+            let mesh =
+                Arc::new(polycube_convert::mesh_from_proto(mesh_pb.clone()).map_err(invalid)?);
             *cached = Some((mesh_pb, mesh.clone()));
             mesh
         }

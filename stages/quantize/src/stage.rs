@@ -13,7 +13,7 @@ use serde_json::{Value, json};
 use polycube_hard_align::VariableKind;
 use polycube_hard_align::validation::inverted_tets;
 use polycube_pipeline::{
-    Origin, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
+    ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
     StageKind, check_params,
 };
 
@@ -337,12 +337,7 @@ pub const GREEDY_MIP_PARAMETERS: [ParamSpec; 4] = [
 
 impl Stage for GreedyMip {
     fn info(&self) -> StageInfo {
-        StageInfo {
-            kind: StageKind::Quantize,
-            name: GREEDY_MIP.into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            origin: Origin::Builtin,
-        }
+        StageInfo::builtin(StageKind::Quantize, GREEDY_MIP, env!("CARGO_PKG_VERSION"))
     }
 
     fn parameters(&self) -> Option<&'static [ParamSpec]> {

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use polycube_mesh::Vec3;
 use polycube_pipeline::{
-    Origin, ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
+    ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
     StageKind,
 };
 
@@ -352,12 +352,11 @@ pub const PARAMETERS: [ParamSpec; 9] = [
 
 impl Stage for FoldoverFree {
     fn info(&self) -> StageInfo {
-        StageInfo {
-            kind: StageKind::Repair,
-            name: "foldover-free".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            origin: Origin::Builtin,
-        }
+        StageInfo::builtin(
+            StageKind::Repair,
+            "foldover-free",
+            env!("CARGO_PKG_VERSION"),
+        )
     }
 
     fn parameters(&self) -> Option<&'static [ParamSpec]> {

@@ -11,7 +11,7 @@ use serde_json::{Value, json};
 use polycube_mesh::PreparedMesh;
 use polycube_pipeline::labeling::{label_counts, state_label_structure};
 use polycube_pipeline::{
-    Cut, Origin, ParamSpec, Params, PipelineState, RoundingProgress, RunContext, Stage, StageError,
+    Cut, ParamSpec, Params, PipelineState, RoundingProgress, RunContext, Stage, StageError,
     StageInfo, StageKind, check_params,
 };
 
@@ -135,12 +135,11 @@ pub struct IntrinsicField;
 
 impl Stage for IntrinsicField {
     fn info(&self) -> StageInfo {
-        StageInfo {
-            kind: StageKind::QuaternionField,
-            name: "intrinsic".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            origin: Origin::Builtin,
-        }
+        StageInfo::builtin(
+            StageKind::QuaternionField,
+            "intrinsic",
+            env!("CARGO_PKG_VERSION"),
+        )
     }
 
     fn parameters(&self) -> Option<&'static [ParamSpec]> {
@@ -191,12 +190,7 @@ pub struct SuccessiveRounding;
 
 impl Stage for SuccessiveRounding {
     fn info(&self) -> StageInfo {
-        StageInfo {
-            kind: StageKind::Rounding,
-            name: "successive".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            origin: Origin::Builtin,
-        }
+        StageInfo::builtin(StageKind::Rounding, "successive", env!("CARGO_PKG_VERSION"))
     }
 
     fn parameters(&self) -> Option<&'static [ParamSpec]> {

@@ -10,7 +10,7 @@
 use std::time::{Duration, Instant};
 
 use polycube_pipeline::{
-    Origin, Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
+    Params, PipelineState, RunContext, Stage, StageError, StageInfo, StageKind,
 };
 use polycube_plugin_abi::FnStage;
 use serde_json::json;
@@ -55,12 +55,11 @@ const CANCEL_WAIT: Duration = Duration::from_secs(20);
 
 impl Stage for Counter {
     fn info(&self) -> StageInfo {
-        StageInfo {
-            kind: StageKind::QuaternionField,
-            name: "counter".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            origin: Origin::Builtin,
-        }
+        StageInfo::builtin(
+            StageKind::QuaternionField,
+            "counter",
+            env!("CARGO_PKG_VERSION"),
+        )
     }
 
     fn run(
