@@ -174,8 +174,13 @@ impl Stage for PluginStage {
                 "with an invalid answer",
             )
         })?;
-        check_answer(self.info.kind, state, next)
-            .map_err(|e| self.error(ffi::STATUS_FAILED, e.as_bytes(), "with an invalid answer"))
+        check_answer(self.info.kind, state, next).map_err(|e| {
+            self.error(
+                ffi::STATUS_FAILED,
+                e.to_string().as_bytes(),
+                "with an invalid answer",
+            )
+        })
     }
 }
 

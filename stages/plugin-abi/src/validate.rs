@@ -7,6 +7,44 @@
 
 use polycube_pipeline::{PipelineState, StageKind};
 
+/// Why the host refuses a plugin's answer: the part of the state it wrote
+/// that its stage may not write.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum AnswerError {
+    /// The answer's state is on another mesh, and the stage is not tetrahedralize.
+    #[error("its state is not on the mesh it was given")]
+    OtherMesh,
+    /// The input surface changed.
+    #[error("it changed the input surface, which no stage may do")]
+    SurfaceChanged,
+    /// A tetrahedralize stage gave no tets for a surface.
+    #[error("a tetrahedralize stage must return a tet mesh for a surface input")]
+    NoTetMesh,
+    /// A tetrahedralize stage replaced a tet input's mesh.
+    #[error("it replaced a tet input's mesh; tetrahedralize passes tet meshes through")]
+    ReplacedTetInput,
+    /// A stage other than the cut changed the cut.
+    #[error("it changed the cut, which only a cut stage may do (this is a {} stage)", .0.name())]
+    CutChanged(StageKind),
+    /// A cut stage returned no cut.
+    #[error("a cut stage must return a cut")]
+    NoCut,
+    /// A stage other than extract_hex or improve_hex wrote a hex mesh.
+    #[error("it wrote a hex mesh, which only an extract_hex or improve_hex stage may do (this is a {} stage)", .0.name())]
+    HexWritten(StageKind),
+    /// The map is marked as written by a later stage.
+    #[error("it marked the map as written by stage {}, which runs after {}", .marked.name(), .stage.name())]
+    MapFromLaterStage {
+        /// The stage the map is marked with.
+        marked: StageKind,
+        /// The stage that answered.
+        stage: StageKind,
+    },
+    /// The stage's own report section is not a JSON object.
+    #[error("its report section {0:?} is not a JSON object")]
+    SectionNotObject(&'static str),
+}
+
 /// Checks `next`, a plugin's answer for a stage of `kind` run on `input`, and
 /// returns it with the parts the plugin may not touch taken from `input`
 /// (shared, not copied).
@@ -14,40 +52,32 @@ pub fn check_answer(
     kind: StageKind,
     input: &PipelineState,
     mut next: PipelineState,
-) -> Result<PipelineState, String> {
+) -> Result<PipelineState, AnswerError> {
     let new_mesh = !std::sync::Arc::ptr_eq(&next.mesh, &input.mesh);
     if new_mesh && kind != StageKind::Tetrahedralize {
-        return Err("its state is not on the mesh it was given".into());
+        return Err(AnswerError::OtherMesh);
     }
     if next.surface != input.surface {
-        return Err("it changed the input surface, which no stage may do".into());
+        return Err(AnswerError::SurfaceChanged);
     }
     next.surface = input.surface.clone();
     if kind == StageKind::Tetrahedralize && input.surface.is_some() && next.mesh.is_empty() {
-        return Err("a tetrahedralize stage must return a tet mesh for a surface input".into());
+        return Err(AnswerError::NoTetMesh);
     }
     if kind == StageKind::Tetrahedralize && input.surface.is_none() && new_mesh {
-        return Err(
-            "it replaced a tet input's mesh; tetrahedralize passes tet meshes through".into(),
-        );
+        return Err(AnswerError::ReplacedTetInput);
     }
     if kind != StageKind::Cut {
         if next.cut.as_deref() != input.cut.as_deref() {
-            return Err(format!(
-                "it changed the cut, which only a cut stage may do (this is a {} stage)",
-                kind.name()
-            ));
+            return Err(AnswerError::CutChanged(kind));
         }
         next.cut = input.cut.clone();
     } else if next.cut.is_none() {
-        return Err("a cut stage must return a cut".into());
+        return Err(AnswerError::NoCut);
     }
     if !matches!(kind, StageKind::ExtractHex | StageKind::ImproveHex) {
         if next.hex != input.hex {
-            return Err(format!(
-                "it wrote a hex mesh, which only an extract_hex or improve_hex stage may do (this is a {} stage)",
-                kind.name()
-            ));
+            return Err(AnswerError::HexWritten(kind));
         }
         next.hex = input.hex.clone();
     }
@@ -55,11 +85,10 @@ pub fn check_answer(
         && stage > kind
         && next.map_stage != input.map_stage
     {
-        return Err(format!(
-            "it marked the map as written by stage {}, which runs after {}",
-            stage.name(),
-            kind.name()
-        ));
+        return Err(AnswerError::MapFromLaterStage {
+            marked: stage,
+            stage: kind,
+        });
     }
     // run_stage keeps the extracted mesh; no plugin writes it.
     next.raw_hex = input.raw_hex.clone();
@@ -69,7 +98,7 @@ pub fn check_answer(
     if let Some(own) = own {
         match next.report.remove(own) {
             Some(section) if !section.is_object() => {
-                return Err(format!("its report section {own:?} is not a JSON object"));
+                return Err(AnswerError::SectionNotObject(own));
             }
             Some(section) => {
                 report.insert(own.to_string(), section);
@@ -127,12 +156,16 @@ mod tests {
             chart: Chart::default(),
             ..Cut::default()
         }));
-        let e = check_answer(StageKind::Rounding, &input, next.clone()).unwrap_err();
+        let e = check_answer(StageKind::Rounding, &input, next.clone())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("changed the cut"), "{e}");
         assert!(check_answer(StageKind::Cut, &input, next).is_ok());
         let mut other = input.clone();
         other.mesh = Arc::new((*input.mesh).clone());
-        let e = check_answer(StageKind::Rounding, &input, other).unwrap_err();
+        let e = check_answer(StageKind::Rounding, &input, other)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("not on the mesh"), "{e}");
     }
 
@@ -159,13 +192,19 @@ mod tests {
             tets.report["model"]["tets"]
         );
         assert_eq!(checked.report["model"]["surface"]["surface_triangles"], 12);
-        let e = check_answer(StageKind::Cut, &input, next.clone()).unwrap_err();
+        let e = check_answer(StageKind::Cut, &input, next.clone())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("not on the mesh"), "{e}");
-        let e = check_answer(StageKind::Tetrahedralize, &input, input.clone()).unwrap_err();
+        let e = check_answer(StageKind::Tetrahedralize, &input, input.clone())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("must return a tet mesh"), "{e}");
         let mut changed = next;
         changed.surface = None;
-        let e = check_answer(StageKind::Tetrahedralize, &input, changed).unwrap_err();
+        let e = check_answer(StageKind::Tetrahedralize, &input, changed)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("input surface"), "{e}");
     }
 
@@ -174,7 +213,9 @@ mod tests {
         let input = cube_state();
         let mut next = input.clone();
         next.map_stage = Some(StageKind::Quantize);
-        let e = check_answer(StageKind::Rounding, &input, next).unwrap_err();
+        let e = check_answer(StageKind::Rounding, &input, next)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("quantize"), "{e}");
     }
 }
