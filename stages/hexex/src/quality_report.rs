@@ -3,7 +3,7 @@
 //! with their distributions, the face-sharing and closed-manifold checks, the
 //! relative Hausdorff distance to the input boundary and the volume ratio.
 
-use polycube_mesh::quality::{hex_scaled_jacobian, hex_shape, hex_stretch};
+use polycube_mesh::quality::{HEX_EDGES, hex_scaled_jacobian, hex_shape, hex_stretch};
 use polycube_mesh::{HexMesh, TetMesh, Vec3};
 use serde_json::{Value, json};
 
@@ -222,25 +222,10 @@ pub fn quad_triangles(hex: &HexMesh, quads: &[[usize; 4]]) -> Vec<Triangle> {
 
 /// The length of every edge of `hex`, each edge once (in the order first met).
 pub fn edge_lengths(hex: &HexMesh) -> Vec<f64> {
-    // Corner pairs of the 12 edges in Medit / VTK order.
-    const EDGES: [[usize; 2]; 12] = [
-        [0, 1],
-        [1, 2],
-        [2, 3],
-        [3, 0],
-        [4, 5],
-        [5, 6],
-        [6, 7],
-        [7, 4],
-        [0, 4],
-        [1, 5],
-        [2, 6],
-        [3, 7],
-    ];
     let mut seen = std::collections::HashSet::new();
     let mut lengths = Vec::new();
     for h in &hex.hexes {
-        for [a, b] in EDGES {
+        for [a, b] in HEX_EDGES {
             let (u, v) = (h[a].min(h[b]), h[a].max(h[b]));
             if seen.insert((u, v)) {
                 lengths.push((hex.positions[u] - hex.positions[v]).norm());
@@ -336,6 +321,35 @@ mod tests {
         let s = Summary::of(&q.scaled_jacobian);
         assert_eq!((s.min, s.max, s.negative_fraction), (-1.0, 1.0, 0.5));
         assert!(s.mean.abs() < 1e-15);
+    }
+
+    #[test]
+    fn edge_lengths_count_each_shared_edge_once() {
+        // Two unit cubes side by side in x, the second stretched to length 2:
+        // 20 edges, the shared face's 4 once; 4 of the second's are 2 long.
+        let mut positions = unit_cube().to_vec();
+        positions.extend(
+            unit_cube()
+                .iter()
+                .filter(|p| p.x == 1.0)
+                .map(|p| p + Vec3::new(2.0, 0.0, 0.0)),
+        );
+        // CUBE_CORNERS order: the x = 1 corners are 1, 2, 5, 6; copies are 8..12.
+        let far = |v: usize| 8 + [1, 2, 5, 6].iter().position(|&c| c == v).unwrap();
+        let first = [0, 1, 2, 3, 4, 5, 6, 7];
+        let second = [1, far(1), far(2), 2, 5, far(5), far(6), 6];
+        let hex = HexMesh::new(positions, vec![first, second]);
+        let mut lengths = edge_lengths(&hex);
+        lengths.sort_by(f64::total_cmp);
+        assert_eq!(lengths.len(), 20);
+        assert!(
+            lengths[..16].iter().all(|&l| (l - 1.0).abs() < 1e-15),
+            "{lengths:?}"
+        );
+        assert!(
+            lengths[16..].iter().all(|&l| (l - 2.0).abs() < 1e-15),
+            "{lengths:?}"
+        );
     }
 
     #[test]

@@ -16,8 +16,8 @@ pub const HEX_CORNER_NEIGHBORS: [[usize; 3]; 8] = [
     [6, 4, 3],
 ];
 
-/// The 12 edges of a hex.
-const HEX_EDGES: [[usize; 2]; 12] = [
+/// The 12 edges of a hex (Medit / VTK corner order).
+pub const HEX_EDGES: [[usize; 2]; 12] = [
     [0, 1],
     [1, 2],
     [2, 3],
