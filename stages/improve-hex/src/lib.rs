@@ -5,7 +5,9 @@
 //! [`smooth`] moves the vertices by the barrier energy of [`frame_energy`]
 //! (boundary vertices sliding on the input [`Surface`], fixed near its
 //! creases) until every hex is positive, never letting a hex fall below a
-//! floor it was above. [`PadAndSmooth`] is the built-in stage: it keeps the
+//! floor it was above, and [`raise_minimum`] then lifts the worst hexes by a
+//! max-min ascent (crease vertices sliding along their creases).
+//! [`PadAndSmooth`] is the built-in stage: it keeps the
 //! padded mesh only where the layer helps ([`improve`]) and reports the
 //! extracted and the final figures side by side in the `improve_hex` report
 //! section; the pipeline keeps the extracted mesh as `raw_hex`.
@@ -19,8 +21,10 @@ pub mod surface;
 mod test_meshes;
 #[cfg(test)]
 mod tests;
+pub mod worst_hex;
 
 pub use padding::{DEFAULT_DEPTH, Padding, pad};
 pub use smoothing::{CREASE_GAP, SmoothOptions, Smoothing, smooth};
 pub use stage::{ImproveOptions, PARAMETERS, PadAndSmooth, PadMode, figures, improve};
 pub use surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
+pub use worst_hex::{Ascent, AscentOptions, RAISE_BELOW, raise_minimum};

@@ -113,14 +113,14 @@ const STATIONARY: f64 = 1e-3;
 /// Line-search halvings per step.
 const HALVINGS: usize = 8;
 
-struct Adjacency {
+pub(crate) struct Adjacency {
     start: Vec<usize>,
     /// (hex, corner) pairs per vertex.
     entries: Vec<(usize, usize)>,
 }
 
 impl Adjacency {
-    fn new(hex: &HexMesh) -> Self {
+    pub(crate) fn new(hex: &HexMesh) -> Self {
         let n = hex.positions.len();
         let mut start = vec![0; n + 1];
         for cell in &hex.hexes {
@@ -142,7 +142,7 @@ impl Adjacency {
         Adjacency { start, entries }
     }
 
-    fn of(&self, v: usize) -> &[(usize, usize)] {
+    pub(crate) fn of(&self, v: usize) -> &[(usize, usize)] {
         &self.entries[self.start[v]..self.start[v + 1]]
     }
 }
@@ -157,7 +157,7 @@ enum Role {
 }
 
 /// Corners of hex `h` with vertex `v` (at corner `k`) moved to `x`.
-fn corners(hex: &HexMesh, h: usize, k: usize, x: &Vec3) -> [Vec3; 8] {
+pub(crate) fn corners(hex: &HexMesh, h: usize, k: usize, x: &Vec3) -> [Vec3; 8] {
     let mut p = hex.hexes[h].map(|u| hex.positions[u]);
     p[k] = *x;
     p
@@ -182,7 +182,7 @@ fn local_energy(hex: &HexMesh, around: &[(usize, usize)], x: &Vec3, eps: f64) ->
 }
 
 /// Mean length of the hex edges at `v`.
-fn local_length(hex: &HexMesh, around: &[(usize, usize)], v: usize) -> f64 {
+pub(crate) fn local_length(hex: &HexMesh, around: &[(usize, usize)], v: usize) -> f64 {
     let x = hex.positions[v];
     let mut sum = 0.0;
     for &(h, k) in around {

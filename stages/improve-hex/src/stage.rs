@@ -23,9 +23,10 @@ use serde_json::{Value, json};
 use crate::padding::{DEFAULT_DEPTH, pad};
 use crate::smoothing::{RELEASE_BELOW, SmoothOptions, Smoothing, release_flat, smooth};
 use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface};
+use crate::worst_hex::{Ascent, AscentOptions, raise_minimum};
 
 /// The parameters `improve_hex` reads.
-pub const PARAMETERS: [ParamSpec; 7] = [
+pub const PARAMETERS: [ParamSpec; 9] = [
     ParamSpec::new(
         "enabled",
         ParamType::Bool,
@@ -49,6 +50,18 @@ pub const PARAMETERS: [ParamSpec; 7] = [
         ParamType::Unsigned,
         "40",
         "smoothing sweeps (the first 8 over the whole mesh)",
+    ),
+    ParamSpec::new(
+        "raise_rounds",
+        ParamType::Unsigned,
+        "30",
+        "rounds of the worst-hex ascent after smoothing (0: none)",
+    ),
+    ParamSpec::new(
+        "raise_below",
+        ParamType::Float,
+        "0.6",
+        "scaled Jacobian below which the ascent moves a hex's vertices, in (0, 1]",
     ),
     ParamSpec::new(
         "depth",
@@ -96,6 +109,8 @@ pub struct ImproveOptions {
     /// The smoothing options (its `floor` also bounds the padding moves, its
     /// `target` decides whether padding is tried).
     pub smoothing: SmoothOptions,
+    /// The worst-hex ascent after smoothing ([`raise_minimum`]; 0 rounds: none).
+    pub ascent: AscentOptions,
 }
 
 impl Default for ImproveOptions {
@@ -106,6 +121,7 @@ impl Default for ImproveOptions {
             depth: DEFAULT_DEPTH,
             feature_angle_deg: DEFAULT_FEATURE_ANGLE,
             smoothing: SmoothOptions::default(),
+            ascent: AscentOptions::default(),
         }
     }
 }
@@ -135,6 +151,10 @@ impl ImproveOptions {
                 floor: params.f64("floor", d.smoothing.floor)?,
                 ..d.smoothing
             },
+            ascent: AscentOptions {
+                rounds: params.usize("raise_rounds", d.ascent.rounds)?,
+                below: params.f64("raise_below", d.ascent.below)?,
+            },
         };
         if !(o.depth > 0.0 && o.depth < 1.0) {
             return Err(StageError::out_of_range(
@@ -148,6 +168,13 @@ impl ImproveOptions {
                 "floor",
                 o.smoothing.floor,
                 "must lie in [0, 1)",
+            ));
+        }
+        if !(o.ascent.below > 0.0 && o.ascent.below <= 1.0) {
+            return Err(StageError::out_of_range(
+                "raise_below",
+                o.ascent.below,
+                "must lie in (0, 1]",
             ));
         }
         if !(o.feature_angle_deg >= 0.0 && o.feature_angle_deg <= 180.0) {
@@ -199,6 +226,16 @@ fn smoothing_json(s: &Smoothing, diagonal: f64) -> Value {
         "sliding_vertices": s.sliding_vertices,
         "fixed_vertices": s.fixed_vertices,
         "max_sliding_distance_rel": finite(s.max_sliding_distance / diagonal),
+    })
+}
+
+fn ascent_json(a: &Ascent) -> Value {
+    json!({
+        "rounds": a.rounds,
+        "moves": a.moves,
+        "crease_vertices": a.crease_vertices,
+        "min_scaled_jacobian": [finite(a.min_scaled_jacobian[0]), finite(a.min_scaled_jacobian[1])],
+        "hexes_below": a.below,
     })
 }
 
@@ -312,6 +349,16 @@ pub fn improve(
             "min_scaled_jacobian": finite(best.min),
         });
     }
+    // The worst hexes last, on the mesh as it will be written: a max-min
+    // ascent after the sum-of-barriers smoothing, which trades a few poor
+    // hexes for many good ones.
+    let ascent = if options.smooth && options.ascent.rounds > 0 {
+        let a = raise_minimum(&mut best.hex, Some(&surface), &options.ascent, cancelled)?;
+        best.min = a.min_scaled_jacobian[1];
+        ascent_json(&a)
+    } else {
+        Value::Null
+    };
     let t_improve = start.elapsed().as_secs_f64();
     cancelled()?;
 
@@ -327,6 +374,7 @@ pub fn improve(
         "candidates": tried,
         "padding": best.padding,
         "smoothing": best.smoothing,
+        "worst_hex_ascent": ascent,
         "release": release,
         "parameters": {
             "pad": match options.pad {
@@ -336,6 +384,8 @@ pub fn improve(
             },
             "depth": options.depth,
             "iterations": options.smoothing.iterations,
+            "raise_rounds": options.ascent.rounds,
+            "raise_below": options.ascent.below,
             "floor": options.smoothing.floor,
             "target": options.smoothing.target,
             "feature_angle": options.feature_angle_deg,

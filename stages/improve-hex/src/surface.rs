@@ -24,6 +24,10 @@ pub struct Surface {
     /// Crease segments, each as a degenerate triangle `[a, b, b]` so the
     /// triangle hierarchy finds the nearest one.
     pub creases: Vec<Triangle>,
+    /// Corners: crease points where other than two creases meet, or where
+    /// a crease turns by more than the feature angle, each as `[p, p, p]`.
+    /// A vertex there keeps its place; elsewhere on a crease it may slide along it.
+    pub corners: Vec<Triangle>,
 }
 
 impl Surface {
@@ -54,29 +58,50 @@ impl Surface {
         }
         let cos_limit = feature_angle_deg.to_radians().cos();
         let mut creases = Vec::new();
+        let mut crease_ends: HashMap<usize, Vec<usize>> = HashMap::new();
         for (&(a, b), ts) in &by_edge {
             // An edge not in exactly two triangles is a crease of its own kind.
             let sharp = ts.len() != 2
                 || normal(&triangles[ts[0]]).dot(&normal(&triangles[ts[1]])) < cos_limit;
             if sharp {
                 creases.push([positions[a], positions[b], positions[b]]);
+                crease_ends.entry(a).or_default().push(b);
+                crease_ends.entry(b).or_default().push(a);
             }
         }
-        // Deterministic order, whatever the hash map's.
-        creases.sort_by(|x, y| {
-            let key = |t: &Triangle| [t[0].x, t[0].y, t[0].z, t[1].x, t[1].y, t[1].z];
-            key(x)
-                .iter()
-                .zip(key(y).iter())
-                .map(|(a, b)| a.total_cmp(b))
-                .find(|o| o.is_ne())
-                .unwrap_or(std::cmp::Ordering::Equal)
-        });
+        let mut corners: Vec<Triangle> = crease_ends
+            .iter()
+            .filter(|(v, ends)| {
+                let turn = || {
+                    let d = |u: usize| (positions[u] - positions[**v]).normalize();
+                    // Straight on: the two segments point opposite ways.
+                    -d(ends[0]).dot(&d(ends[1])) < cos_limit
+                };
+                ends.len() != 2 || turn()
+            })
+            .map(|(v, _)| [positions[*v]; 3])
+            .collect();
+        sort_triangles(&mut corners);
+        sort_triangles(&mut creases);
         Surface {
             triangles: triangles.iter().map(|t| t.map(|v| positions[v])).collect(),
             creases,
+            corners,
         }
     }
+}
+
+/// Deterministic order, whatever the hash map's.
+fn sort_triangles(triangles: &mut [Triangle]) {
+    triangles.sort_by(|x, y| {
+        let key = |t: &Triangle| [t[0].x, t[0].y, t[0].z, t[1].x, t[1].y, t[1].z];
+        key(x)
+            .iter()
+            .zip(key(y).iter())
+            .map(|(a, b)| a.total_cmp(b))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
 }
 
 /// Nearest-point queries on a [`Surface`].
@@ -84,6 +109,7 @@ pub struct SurfaceQuery<'a> {
     surface: &'a Surface,
     triangles: TriangleBvh<'a>,
     creases: TriangleBvh<'a>,
+    corners: TriangleBvh<'a>,
 }
 
 impl<'a> SurfaceQuery<'a> {
@@ -93,6 +119,7 @@ impl<'a> SurfaceQuery<'a> {
             surface,
             triangles: TriangleBvh::new(&surface.triangles),
             creases: TriangleBvh::new(&surface.creases),
+            corners: TriangleBvh::new(&surface.corners),
         }
     }
 
@@ -119,6 +146,25 @@ impl<'a> SurfaceQuery<'a> {
     pub fn crease_distance(&self, x: &Vec3, hint: &mut usize) -> f64 {
         self.creases.distance(x, hint)
     }
+
+    /// The closest point of the creases to `x` and the unit direction of its
+    /// segment; `None` without creases.
+    pub fn project_to_crease(&self, x: &Vec3, hint: &mut usize) -> Option<(Vec3, Vec3)> {
+        if self.surface.creases.is_empty() {
+            return None;
+        }
+        self.creases.distance(x, hint);
+        let t = &self.surface.creases[*hint];
+        let d = t[1] - t[0];
+        let len = d.norm();
+        let d = if len > 0.0 { d / len } else { d };
+        Some((closest_point_on_triangle(x, t), d))
+    }
+
+    /// The distance from `x` to the nearest corner (infinite without corners).
+    pub fn corner_distance(&self, x: &Vec3, hint: &mut usize) -> f64 {
+        self.corners.distance(x, hint)
+    }
 }
 
 #[cfg(test)]
@@ -136,6 +182,7 @@ mod tests {
         let s = Surface::from_indexed(&hex.positions, &triangles, DEFAULT_FEATURE_ANGLE);
         assert_eq!(s.triangles.len(), 12);
         assert_eq!(s.creases.len(), 12);
+        assert_eq!(s.corners.len(), 8, "three creases meet at each corner");
         let q = SurfaceQuery::new(&s);
         let mut hint = 0;
         // The centre of a face is one unit from the nearest edge; a point on an edge is on a crease.

@@ -1,0 +1,559 @@
+//! Raising the worst hex (Sec. 10; issue 11): a max-min ascent on the
+//! vertices of the poorest hexes, after the barrier smoothing.
+//!
+//! The barrier of [`crate::smoothing`] lowers a sum over every frame of the
+//! mesh, so it happily trades one poor hex for many good ones, and it keeps
+//! the vertices near input creases where they are. Here each vertex of a hex
+//! below [`RAISE_BELOW`] is moved to raise the smallest scaled Jacobian of
+//! the hexes around it (local optimisation-based smoothing of the worst
+//! element, after Freitag and Plassmann 2000): the direction is the gradient
+//! of a soft minimum of those scaled Jacobians, and a step is kept only if
+//! the true minimum around the vertex does not fall and the soft one rises,
+//! so the global minimum never drops.
+//!
+//! Where a vertex may go keeps the input's shape: interior vertices are
+//! free; boundary vertices slide on the input surface and never come within
+//! [`CREASE_GAP`] edge lengths of a crease (those already that near stay,
+//! as in the smoothing: moving them would round a crease off or cut a
+//! sharp tip); a vertex on a crease slides along it, never nearer a corner
+//! of the input than it is (or than the same gap), and a vertex at a corner stays. So sharp edges
+//! and corners stay sharp; no boundary vertex slides further than
+//! [`BOUNDARY_REACH`] edge lengths, so the boundary cannot drift over a
+//! rounded edge gentler than the feature angle.
+
+use polycube_hexex::hex_boundary;
+use polycube_mesh::quality::hex_scaled_jacobian;
+use polycube_mesh::{HexMesh, Vec3};
+use polycube_pipeline::StageError;
+
+use crate::smoothing::{Adjacency, CREASE_GAP, corners, local_length};
+use crate::surface::{Surface, SurfaceQuery};
+
+/// Default scaled Jacobian below which a hex's vertices take part, and
+/// which no move may take a hex from above to below: above it a hex is good
+/// for a solver. The ascent lifts the minimum to about this value where the
+/// vertices are free to move (0.60 on the sphere and the double torus;
+/// 0.7 costs the sphere 0.01 of its minimum).
+pub const RAISE_BELOW: f64 = 0.6;
+
+/// Default number of rounds over the vertices of the hexes below the threshold.
+pub const DEFAULT_ROUNDS: usize = 30;
+
+/// Options of [`raise_minimum`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AscentOptions {
+    /// Most rounds over the vertices of the hexes below `below`.
+    pub rounds: usize,
+    /// Scaled Jacobian below which a hex's vertices take part, and which no
+    /// hex above it may fall below.
+    pub below: f64,
+}
+
+impl Default for AscentOptions {
+    fn default() -> Self {
+        AscentOptions {
+            rounds: DEFAULT_ROUNDS,
+            below: RAISE_BELOW,
+        }
+    }
+}
+
+/// Sharpness of the soft minimum: with scaled Jacobians in [-1, 1], 30
+/// weights a hex 0.1 above the worst by e^-3, so the direction follows
+/// the worst hex and its close rivals together instead of zig-zagging between them.
+const SHARPNESS: f64 = 30.0;
+
+/// Distance to a crease, in local edge lengths, at which a vertex counts as
+/// on it: extraction puts feature vertices on the crease to rounding error.
+const ON_CREASE: f64 = 1e-6;
+
+/// Change of a scaled Jacobian that is rounding, not a move: a hex whose
+/// worst frame does not contain the vertex keeps its value to about 1e-15.
+const ROUNDING: f64 = 1e-12;
+
+/// How far, in local edge lengths, a boundary vertex may slide from where
+/// the ascent found it: the surface is followed to rounding, but a vertex
+/// that wandered far could carry the hex boundary over a rounded edge
+/// gentler than the feature angle and cut it.
+const BOUNDARY_REACH: f64 = 1.0;
+
+/// Line-search halvings from the first step of 0.3 local edge lengths.
+const HALVINGS: usize = 10;
+
+/// What the ascent did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Ascent {
+    /// Rounds run.
+    pub rounds: usize,
+    /// Vertex moves kept.
+    pub moves: usize,
+    /// Boundary vertices that slid along a crease.
+    pub crease_vertices: usize,
+    /// Smallest scaled Jacobian before and after.
+    pub min_scaled_jacobian: [f64; 2],
+    /// Hexes below the threshold before and after.
+    pub below: [usize; 2],
+}
+
+/// Where a vertex may move.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Freedom {
+    Free,
+    /// On the surface, at least this far from any crease.
+    Surface { crease_guard: f64 },
+    /// Along the creases, at least this far from any corner.
+    Crease { corner_guard: f64 },
+    Fixed,
+}
+
+/// Raises the worst hexes of `hex` in place (see the module comment);
+/// `surface` is the input boundary (without it boundary vertices stay).
+/// `cancelled` is polled once per round.
+pub fn raise_minimum(
+    hex: &mut HexMesh,
+    surface: Option<&Surface>,
+    options: &AscentOptions,
+    cancelled: &dyn Fn() -> Result<(), StageError>,
+) -> Result<Ascent, StageError> {
+    let query = surface.map(SurfaceQuery::new);
+    let adjacency = Adjacency::new(hex);
+    let mut sj: Vec<f64> = (0..hex.hexes.len())
+        .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
+        .collect();
+    let below = options.below;
+    let stats = |sj: &[f64]| {
+        (
+            sj.iter().copied().fold(f64::INFINITY, f64::min),
+            sj.iter().filter(|&&s| s < below).count(),
+        )
+    };
+    let (min0, below0) = stats(&sj);
+    let mut out = Ascent {
+        min_scaled_jacobian: [min0, min0],
+        below: [below0, below0],
+        ..Ascent::default()
+    };
+    let boundary = {
+        let mut b = vec![false; hex.positions.len()];
+        for q in hex_boundary(hex).quads {
+            for v in q {
+                b[v] = true;
+            }
+        }
+        b
+    };
+    let mut freedom: Vec<Option<Freedom>> = vec![None; hex.positions.len()];
+    let mut hints = Hints::default();
+    if let Some(q) = &query {
+        hold_released(hex, &adjacency, &boundary, q, &mut freedom, &mut hints);
+    }
+    let start = hex.positions.clone();
+    let mut crease_moved = vec![false; hex.positions.len()];
+    for _ in 0..options.rounds {
+        cancelled()?;
+        let order = worst_first(hex, &adjacency, &sj, below);
+        if order.is_empty() {
+            break;
+        }
+        out.rounds += 1;
+        let mut moved = 0;
+        for &v in &order {
+            let around = adjacency.of(v);
+            let f = *freedom[v].get_or_insert_with(|| {
+                classify(hex, around, v, boundary[v], query.as_ref(), &mut hints)
+            });
+            if f == Freedom::Fixed {
+                continue;
+            }
+            let mover = Mover {
+                hex,
+                around,
+                query: query.as_ref(),
+                freedom: f,
+                below,
+                start: start[v],
+            };
+            if let Some((y, new_sj)) = mover.best_move(v, &sj, &mut hints) {
+                for (&(hh, _), s) in around.iter().zip(new_sj) {
+                    sj[hh] = s;
+                }
+                hex.positions[v] = y;
+                moved += 1;
+                if matches!(f, Freedom::Crease { .. }) {
+                    crease_moved[v] = true;
+                }
+            }
+        }
+        out.moves += moved;
+        if moved == 0 {
+            break;
+        }
+    }
+    let (min1, below1) = stats(&sj);
+    out.min_scaled_jacobian[1] = min1;
+    out.below[1] = below1;
+    out.crease_vertices = crease_moved.iter().filter(|&&m| m).count();
+    Ok(out)
+}
+
+/// The vertices of the hexes below `below`, the one with the worst hex
+/// around it first.
+fn worst_first(hex: &HexMesh, adjacency: &Adjacency, sj: &[f64], below: f64) -> Vec<usize> {
+    let mut order: Vec<(f64, usize)> = Vec::new();
+    let mut seen = vec![false; hex.positions.len()];
+    for (h, cell) in hex.hexes.iter().enumerate() {
+        if sj[h] < below {
+            for &v in cell {
+                if !seen[v] {
+                    seen[v] = true;
+                    let worst = adjacency
+                        .of(v)
+                        .iter()
+                        .map(|&(hh, _)| sj[hh])
+                        .fold(f64::INFINITY, f64::min);
+                    order.push((worst, v));
+                }
+            }
+        }
+    }
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    order.into_iter().map(|(_, v)| v).collect()
+}
+
+/// Fixes the boundary vertices off the surface and the boundary vertices of
+/// their hexes: those were released from a flat hex at a knife edge
+/// (`smoothing::release_flat`), and moving them would uncover the cut tip.
+fn hold_released(
+    hex: &HexMesh,
+    adjacency: &Adjacency,
+    boundary: &[bool],
+    query: &SurfaceQuery,
+    freedom: &mut [Option<Freedom>],
+    hints: &mut Hints,
+) {
+    for v in 0..hex.positions.len() {
+        let h = local_length(hex, adjacency.of(v), v);
+        if boundary[v] && query.distance(&hex.positions[v], &mut hints.surface) > ON_CREASE * h {
+            for &(hh, _) in adjacency.of(v) {
+                for &u in &hex.hexes[hh] {
+                    if boundary[u] {
+                        freedom[u] = Some(Freedom::Fixed);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The last triangle, crease and corner found: the next query starts there.
+#[derive(Default)]
+struct Hints {
+    surface: usize,
+    crease: usize,
+    corner: usize,
+}
+
+fn classify(
+    hex: &HexMesh,
+    around: &[(usize, usize)],
+    v: usize,
+    on_boundary: bool,
+    query: Option<&SurfaceQuery>,
+    hints: &mut Hints,
+) -> Freedom {
+    if !on_boundary {
+        return Freedom::Free;
+    }
+    let Some(query) = query else {
+        return Freedom::Fixed;
+    };
+    let h = local_length(hex, around, v);
+    if h.is_nan() || h <= 0.0 {
+        return Freedom::Fixed;
+    }
+    let x = hex.positions[v];
+    let gap = CREASE_GAP * h;
+    let to_crease = query.crease_distance(&x, &mut hints.crease);
+    if to_crease >= gap {
+        return Freedom::Surface { crease_guard: gap };
+    }
+    if to_crease > ON_CREASE * h {
+        // Near a crease but not on it: moving it would round the crease off
+        // (towards it) or cut a sharp tip (away from it), as in the smoothing.
+        return Freedom::Fixed;
+    }
+    let to_corner = query.corner_distance(&x, &mut hints.corner);
+    if to_corner <= ON_CREASE * h {
+        Freedom::Fixed
+    } else {
+        Freedom::Crease {
+            corner_guard: to_corner.min(gap),
+        }
+    }
+}
+
+/// One vertex's ascent step.
+struct Mover<'a, 'q> {
+    hex: &'a HexMesh,
+    around: &'a [(usize, usize)],
+    query: Option<&'a SurfaceQuery<'q>>,
+    freedom: Freedom,
+    below: f64,
+    /// Where the vertex was before the ascent.
+    start: Vec3,
+}
+
+impl Mover<'_, '_> {
+    /// The scaled Jacobians of the hexes around with the vertex at `x`.
+    fn jacobians(&self, x: &Vec3) -> Vec<f64> {
+        self.around
+            .iter()
+            .map(|&(h, k)| hex_scaled_jacobian(&corners(self.hex, h, k, x)))
+            .collect()
+    }
+
+    fn soft_min(&self, x: &Vec3) -> f64 {
+        soft_min(&self.jacobians(x))
+    }
+
+    /// The projection of `y` to where the vertex may be, or `None` where
+    /// it may not go (another sheet of the surface, too near a crease or a
+    /// corner, off the crease it follows).
+    fn admit(
+        &self,
+        x: &Vec3,
+        y: Vec3,
+        dir: &Vec3,
+        reach: f64,
+        hints: &mut Hints,
+    ) -> Option<Vec3> {
+        let step = (y - x).norm();
+        let within = |p: Vec3| ((p - self.start).norm() <= reach).then_some(p);
+        match self.freedom {
+            Freedom::Free => Some(y),
+            Freedom::Fixed => None,
+            Freedom::Surface { crease_guard } => {
+                let q = self.query?;
+                let mut hint = hints.surface;
+                let (_, n0) = q.project(x, &mut hint);
+                let (p, n) = q.project(&y, &mut hint);
+                // Across a thin wall the other side is near too, facing away.
+                let jumped = (p - x).norm() > 2.0 * step || n.dot(&n0) < SAME_SHEET;
+                if jumped || q.crease_distance(&p, &mut hints.crease) < crease_guard {
+                    return None;
+                }
+                hints.surface = hint;
+                within(p)
+            }
+            Freedom::Crease { corner_guard } => {
+                let q = self.query?;
+                let (p, along) = q.project_to_crease(&y, &mut hints.crease)?;
+                let jumped = (p - x).norm() > 2.0 * step;
+                // Still the same crease: its direction as the one stepped along.
+                let same = along.dot(dir).abs() > DEFAULT_SAME_CREASE;
+                if jumped || !same || q.corner_distance(&p, &mut hints.corner) < corner_guard {
+                    return None;
+                }
+                within(p)
+            }
+        }
+    }
+
+    /// The allowed direction of steepest ascent of the soft minimum at `x`.
+    fn direction(&self, x: &Vec3, h: f64, hints: &mut Hints) -> Option<Vec3> {
+        let delta = 1e-5 * h;
+        let mut g = Vec3::zeros();
+        for j in 0..3 {
+            let (mut a, mut b) = (*x, *x);
+            a[j] += delta;
+            b[j] -= delta;
+            g[j] = (self.soft_min(&a) - self.soft_min(&b)) / (2.0 * delta);
+        }
+        let g = match self.freedom {
+            Freedom::Free => g,
+            Freedom::Fixed => return None,
+            Freedom::Surface { .. } => {
+                let (_, n) = self.query?.project(x, &mut hints.surface);
+                g - n * n.dot(&g)
+            }
+            Freedom::Crease { .. } => {
+                let (_, t) = self.query?.project_to_crease(x, &mut hints.crease)?;
+                t * t.dot(&g)
+            }
+        };
+        let len = g.norm();
+        (len.is_finite() && len > 0.0).then(|| g / len)
+    }
+
+    /// The first position along the ascent direction, halving from 0.3
+    /// local edge lengths, that keeps the minimum around `v`, raises the
+    /// soft minimum and keeps every hex above the threshold there;
+    /// with the new scaled Jacobians of the hexes around.
+    fn best_move(&self, v: usize, sj: &[f64], hints: &mut Hints) -> Option<(Vec3, Vec<f64>)> {
+        let x = self.hex.positions[v];
+        let h = local_length(self.hex, self.around, v);
+        if h.is_nan() || h <= 0.0 {
+            return None;
+        }
+        let old: Vec<f64> = self.around.iter().map(|&(hh, _)| sj[hh]).collect();
+        let old_min = old.iter().copied().fold(f64::INFINITY, f64::min);
+        let old_soft = soft_min(&old);
+        let dir = self.direction(&x, h, hints)?;
+        let mut t = 0.3 * h;
+        for _ in 0..HALVINGS {
+            if let Some(y) = self.admit(&x, x + dir * t, &dir, BOUNDARY_REACH * h, hints) {
+                let new = self.jacobians(&y);
+                let new_min = new.iter().copied().fold(f64::INFINITY, f64::min);
+                let kept = new
+                    .iter()
+                    .zip(&old)
+                    .all(|(n, o)| *o < self.below || *n >= self.below);
+                // A hex the vertex cannot change (its worst frame away from
+                // the vertex) keeps its value only to rounding.
+                let held = new_min >= old_min - ROUNDING;
+                if kept && held && soft_min(&new) > old_soft {
+                    return Some((y, new));
+                }
+            }
+            t *= 0.5;
+        }
+        None
+    }
+}
+
+/// Cosine above which a projected crease segment counts as the crease
+/// stepped along (the default feature angle's, 35 degrees).
+const DEFAULT_SAME_CREASE: f64 = 0.819;
+
+/// Cosine above which two surface normals count as the same sheet: a
+/// vertex at least [`CREASE_GAP`] from any crease sees no turn sharper
+/// than the feature angle within one step.
+const SAME_SHEET: f64 = 0.819;
+
+/// A smooth lower bound of the minimum: min - ln(sum exp(-k (s - min))) / k.
+fn soft_min(values: &[f64]) -> f64 {
+    let m = values.iter().copied().fold(f64::INFINITY, f64::min);
+    if !m.is_finite() {
+        return m;
+    }
+    let sum: f64 = values.iter().map(|s| (-SHARPNESS * (s - m)).exp()).sum();
+    m - sum.ln() / SHARPNESS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_meshes::grid;
+
+    fn no_cancel() -> Result<(), StageError> {
+        Ok(())
+    }
+
+    fn min_sj(hex: &HexMesh) -> f64 {
+        (0..hex.hexes.len())
+            .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    fn surface_of(hex: &HexMesh) -> Surface {
+        let quads = hex_boundary(hex).quads;
+        let triangles: Vec<[usize; 3]> = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        Surface::from_indexed(&hex.positions, &triangles, 35.0)
+    }
+
+    #[test]
+    fn the_soft_minimum_is_below_the_minimum_and_close_to_it() {
+        let s = [0.3, 0.9, 0.95];
+        let m = soft_min(&s);
+        assert!(m <= 0.3 && m > 0.3 - 1e-6, "{m}");
+        // Two equal worst values: ln 2 / 30 below.
+        let m = soft_min(&[0.3, 0.3]);
+        assert!((m - (0.3 - 2f64.ln() / SHARPNESS)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_skewed_interior_vertex_goes_back_to_the_centre() {
+        let mut hex = grid([2, 2, 2], 1.0);
+        let centre = 1 + 3 * (1 + 3);
+        hex.positions[centre] = Vec3::new(1.45, 1.4, 0.7);
+        let before = min_sj(&hex);
+        assert!(before < 0.5, "{before}");
+        let options = AscentOptions {
+            below: 0.99,
+            ..AscentOptions::default()
+        };
+        let a = raise_minimum(&mut hex, None, &options, &no_cancel).unwrap();
+        assert!(min_sj(&hex) >= 0.99, "{} after {a:?}", min_sj(&hex));
+        assert_eq!(a.min_scaled_jacobian[0], before);
+        assert_eq!(a.below, [8, 0]);
+        assert!((hex.positions[centre] - Vec3::new(1.0, 1.0, 1.0)).norm() < 0.1);
+    }
+
+    #[test]
+    fn a_crease_vertex_slides_along_its_edge_and_the_corners_stay() {
+        // A 2 x 1 x 1 block whose middle top-front edge vertex sits off centre
+        // along the crease y = 0, z = 1: the only way to square the two hexes
+        // is to slide it back along that crease.
+        let mut hex = grid([2, 1, 1], 1.0);
+        let surface = surface_of(&hex);
+        let v = 1 + 3 * 2; // (1, 0, 1)
+        assert_eq!(hex.positions[v], Vec3::new(1.0, 0.0, 1.0));
+        hex.positions[v] = Vec3::new(1.6, 0.0, 1.0);
+        let corners_before: Vec<Vec3> = [0, 2, 3, 5, 6, 8, 9, 11]
+            .iter()
+            .map(|&u| hex.positions[u])
+            .collect();
+        let before = min_sj(&hex);
+        let options = AscentOptions {
+            below: 0.99,
+            ..AscentOptions::default()
+        };
+        let a = raise_minimum(&mut hex, Some(&surface), &options, &no_cancel).unwrap();
+        assert!(before < 0.9, "{before}");
+        assert!(min_sj(&hex) >= 0.99, "{before} -> {} ({a:?})", min_sj(&hex));
+        assert!((hex.positions[v].x - 1.0).abs() < 0.1, "{:?}", hex.positions[v]);
+        assert!(a.crease_vertices >= 1, "{a:?}");
+        let p = hex.positions[v];
+        assert!(p.y.abs() < 1e-12 && (p.z - 1.0).abs() < 1e-12, "stays on the crease: {p:?}");
+        for (u, b) in [0, 2, 3, 5, 6, 8, 9, 11].iter().zip(corners_before) {
+            assert_eq!(hex.positions[*u], b, "corner {u} stays");
+        }
+    }
+
+    #[test]
+    fn the_minimum_never_drops_and_good_hexes_stay_good() {
+        // Pseudo-random interior jitter on a 4^3 grid.
+        let mut hex = grid([4, 4, 4], 1.0);
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        for z in 1..4 {
+            for y in 1..4 {
+                for x in 1..4 {
+                    let v = x + 5 * (y + 5 * z);
+                    hex.positions[v] += Vec3::new(next(), next(), next()) * 0.6;
+                }
+            }
+        }
+        let sj_of = |m: &HexMesh| -> Vec<f64> {
+            (0..m.hexes.len())
+                .map(|h| hex_scaled_jacobian(&m.hexes[h].map(|v| m.positions[v])))
+                .collect()
+        };
+        let before = sj_of(&hex);
+        let a = raise_minimum(&mut hex, None, &AscentOptions::default(), &no_cancel).unwrap();
+        let after = sj_of(&hex);
+        let min = |s: &[f64]| s.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(min(&after) > min(&before), "{a:?}");
+        for (b, a) in before.iter().zip(&after) {
+            if *b >= RAISE_BELOW {
+                assert!(*a >= RAISE_BELOW, "{b} -> {a}");
+            }
+        }
+    }
+}
