@@ -56,6 +56,11 @@ const fn frame_weights() -> [[[f64; 3]; 8]; 9] {
 
 /// The columns of frame `f` of a hex with corners `p`.
 pub fn frame(p: &[Vec3; 8], f: usize) -> [Vec3; 3] {
+    // The corner frames directly: they are the smoothing's inner loop, and
+    // the general sum below visits all eight corners for four.
+    if f < 8 {
+        return CORNER_NEIGHBOURS[f].map(|n| p[n] - p[f]);
+    }
     let mut cols = [Vec3::zeros(); 3];
     for (k, w) in FRAME_WEIGHTS[f].iter().enumerate() {
         for c in 0..3 {
@@ -191,6 +196,21 @@ mod tests {
             [0., 1., 1.],
         ]
         .map(|c| Vec3::new(c[0], c[1], c[2]))
+    }
+
+    #[test]
+    fn the_corner_frames_are_the_weighted_sums() {
+        let mut p = cube();
+        p[2] += Vec3::new(0.1, -0.3, 0.2);
+        for f in 0..8 {
+            let mut cols = [Vec3::zeros(); 3];
+            for (k, w) in FRAME_WEIGHTS[f].iter().enumerate() {
+                for c in 0..3 {
+                    cols[c] += p[k] * w[c];
+                }
+            }
+            assert_eq!(frame(&p, f), cols, "frame {f}");
+        }
     }
 
     #[test]

@@ -3,11 +3,11 @@
 //!
 //! A layer costs quality where the raw mesh is already good: at a sharp
 //! feature the new hexes are wedges that no vertex kept on the feature can
-//! square. So by default (`pad = true`) the stage smooths the raw mesh first
-//! and pads only when that leaves a hex below the smoothing target, keeping
-//! the padded result only if its worst hex is better (both are built at once
-//! when the raw minimum is below the target); `pad = always` forces the
-//! layer, `pad = false` never adds it.
+//! square. So by default (`pad = true`) the stage tries the layer only when
+//! the raw minimum is below the smoothing target: then the unpadded and the
+//! padded mesh are both smoothed and raised (the worst-hex ascent), side by
+//! side, and the padded one is kept only if its worst hex is better;
+//! `pad = always` forces the layer, `pad = false` never adds it.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -245,6 +245,7 @@ struct Candidate {
     min: f64,
     padding: Value,
     smoothing: Value,
+    ascent: Value,
 }
 
 fn candidate(
@@ -273,11 +274,22 @@ fn candidate(
     } else {
         Value::Null
     };
+    // The worst hexes of each candidate are raised before they are compared;
+    // a flat hex waits for the release in `improve`, since the ascent cannot
+    // open it and its moves would pin the release.
+    let mut min = min_scaled_jacobian(&hex);
+    let mut ascent = Value::Null;
+    if options.smooth && options.ascent.rounds > 0 && min > RELEASE_BELOW {
+        let a = raise_minimum(&mut hex, Some(surface), &options.ascent, cancelled)?;
+        min = a.min_scaled_jacobian[1];
+        ascent = ascent_json(&a);
+    }
     Ok(Candidate {
-        min: min_scaled_jacobian(&hex),
+        min,
         hex,
         padding,
         smoothing,
+        ascent,
     })
 }
 
@@ -318,10 +330,10 @@ pub fn improve(
                 });
                 (a, b)
             });
-            let (a, b) = (a?, b?);
-            // Kept only where it helps: the unpadded result missed the target.
-            let compete = a.min < options.smoothing.target;
-            (a, compete.then_some(b))
+            // Both compete on their worst hex after the ascent: an unpadded
+            // mesh the ascent lifts past the target can still lose to the
+            // layer (the knot: 0.59 against 0.81, mean 0.73 against 0.94).
+            (a?, Some(b?))
         }
     };
     let mut tried = serde_json::Map::new();
@@ -349,16 +361,12 @@ pub fn improve(
             "min_scaled_jacobian": finite(best.min),
         });
     }
-    // The worst hexes last, on the mesh as it will be written: a max-min
-    // ascent after the sum-of-barriers smoothing, which trades a few poor
-    // hexes for many good ones.
-    let ascent = if options.smooth && options.ascent.rounds > 0 {
+    // After a release, the ascent the flat hexes held back.
+    if options.smooth && options.ascent.rounds > 0 && !release.is_null() {
         let a = raise_minimum(&mut best.hex, Some(&surface), &options.ascent, cancelled)?;
         best.min = a.min_scaled_jacobian[1];
-        ascent_json(&a)
-    } else {
-        Value::Null
-    };
+        best.ascent = ascent_json(&a);
+    }
     let t_improve = start.elapsed().as_secs_f64();
     cancelled()?;
 
@@ -374,7 +382,7 @@ pub fn improve(
         "candidates": tried,
         "padding": best.padding,
         "smoothing": best.smoothing,
-        "worst_hex_ascent": ascent,
+        "worst_hex_ascent": best.ascent,
         "release": release,
         "parameters": {
             "pad": match options.pad {

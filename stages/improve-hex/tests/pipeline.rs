@@ -129,3 +129,47 @@ fn the_sphere_ends_all_positive_with_its_boundary_on_the_input() {
     let re = run(StageKind::ExtractHex, &improved, &Params::default()).unwrap();
     assert!(re.raw_hex.is_none() && !re.report.contains_key("improve_hex"));
 }
+
+#[test]
+fn the_worst_hex_ascent_lifts_the_spheres_minimum_and_keeps_the_boundary_on_the_input() {
+    let Some(path) = model("sphere") else { return };
+    let raw = polycube_mesh::io::read_path(&path).unwrap();
+    let mesh = Arc::new(polycube_mesh::PreparedMesh::prepare(&raw).unwrap());
+    let mut state = PipelineState::new(mesh.clone());
+    for kind in StageKind::ALL
+        .into_iter()
+        .filter(|k| *k < StageKind::ImproveHex)
+    {
+        state = run(kind, &state, &Params::default()).unwrap();
+    }
+    let without = run(
+        StageKind::ImproveHex,
+        &state,
+        &Params::from_pairs([("raise_rounds", "0")]),
+    )
+    .unwrap();
+    let with = run(StageKind::ImproveHex, &state, &Params::default()).unwrap();
+    let min = |s: &PipelineState| f(&s.report["improve_hex"]["final"]["min_scaled_jacobian"]);
+    let ascent = &with.report["improve_hex"]["worst_hex_ascent"];
+    println!(
+        "sphere: min scaled Jacobian {:.3} without the ascent, {:.3} with it ({ascent})",
+        min(&without),
+        min(&with)
+    );
+    assert!(without.report["improve_hex"]["worst_hex_ascent"].is_null());
+    // Measured 0.30 without and 0.60 with (the raise_below default).
+    assert!(min(&with) >= 0.5, "{}", min(&with));
+    assert!(min(&with) > min(&without) + 0.1);
+    assert_eq!(f(&ascent["min_scaled_jacobian"][1]), min(&with));
+    assert!(ascent["moves"].as_u64().unwrap() > 0);
+    let surface = Surface::of_input(mesh.mesh(), DEFAULT_FEATURE_ANGLE);
+    let query = SurfaceQuery::new(&surface);
+    let mut hint = 0;
+    let hex = with.hex.as_ref().unwrap();
+    for v in polycube_hexex::hex_boundary(hex).quads.iter().flatten() {
+        let d = query.distance(&hex.positions[*v], &mut hint);
+        assert!(d < 1e-9, "boundary vertex {v} is {d} off the input surface");
+    }
+    let bad = Params::from_pairs([("raise_below", "0")]);
+    assert!(run(StageKind::ImproveHex, &state, &bad).is_err());
+}
