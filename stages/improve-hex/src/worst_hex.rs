@@ -77,6 +77,15 @@ const ROUNDING: f64 = 1e-12;
 /// gentler than the feature angle and cut it.
 const BOUNDARY_REACH: f64 = 1.0;
 
+/// Rise of the minimum scaled Jacobian a round must bring (or one hex fewer
+/// below the threshold) to count as progress.
+const PROGRESS: f64 = 1e-3;
+
+/// Rounds without progress after which the ascent stops: on the sphere's
+/// unpadded candidate the minimum stays at 0.062 from round 4 to 30 while
+/// hundreds of vertices keep making small moves.
+const STALL_ROUNDS: usize = 3;
+
 /// Line-search halvings from the first step of 0.3 local edge lengths.
 const HALVINGS: usize = 10;
 
@@ -148,6 +157,8 @@ pub fn raise_minimum(
         hold_released(hex, &adjacency, &boundary, q, &mut freedom, &mut hints);
     }
     let start = hex.positions.clone();
+    let mut best = (min0, below0);
+    let mut stalled = 0;
     let mut crease_moved = vec![false; hex.positions.len()];
     for _ in 0..options.rounds {
         cancelled()?;
@@ -185,7 +196,17 @@ pub fn raise_minimum(
             }
         }
         out.moves += moved;
-        if moved == 0 {
+        // Many small moves that lift neither the worst hex nor the count
+        // below the threshold are a stall (a hex no allowed move can open),
+        // not progress.
+        let (min, count) = stats(&sj);
+        if min >= best.0 + PROGRESS || count < best.1 {
+            best = (best.0.max(min), best.1.min(count));
+            stalled = 0;
+        } else {
+            stalled += 1;
+        }
+        if moved == 0 || stalled >= STALL_ROUNDS {
             break;
         }
     }
