@@ -13,6 +13,7 @@
 //! barrier as eps shrinks. Scale-free means a hex is not pulled towards any
 //! size, only towards a cube shape, so padding layers of any thickness are fine.
 
+type Matrix3 = nalgebra::Matrix3<f64>;
 use polycube_mesh::Vec3;
 
 /// Per frame and per hex corner, the coefficient of that corner's position in
@@ -119,6 +120,62 @@ pub fn frame_energy(j: &[Vec3; 3], eps: f64) -> Option<(f64, [Vec3; 3])> {
     let k = det / (m32 * m);
     let grad = [0, 1, 2].map(|c| (cof[c] / m32 - j[c] * k) * de_ds);
     Some((energy, grad))
+}
+
+/// The energy of one frame whose columns move with a point x as
+/// j_c + w_c x, with its gradient and exact Hessian in x. With the weight
+/// sums u = sum w_c ds/dj_c, C = sum w_c cof_c and J = sum w_c j_c the
+/// Hessian is E'' u u^T + E' (-(C J^T + J C^T) / m^(5/2)
+/// + 5/3 det J J^T / m^(7/2) - det |w|^2 I / m^(5/2)); the second
+/// derivatives of the cofactors cancel, since they are skew and the weights
+/// symmetric. So a Newton step costs one pass over the frames, not four.
+pub fn frame_energy_in(j: &[Vec3; 3], w: &[f64; 3], eps: f64) -> Option<(f64, Vec3, Matrix3)> {
+    let m = (j[0].norm_squared() + j[1].norm_squared() + j[2].norm_squared()) / 3.0;
+    if m <= 0.0 || !m.is_finite() {
+        return None;
+    }
+    let det = j[0].cross(&j[1]).dot(&j[2]);
+    let m32 = m * m.sqrt();
+    let m52 = m32 * m;
+    let s = det / m32;
+    let r = (eps * eps + s * s).sqrt();
+    let c = 0.5 * (s + r);
+    if c <= 0.0 {
+        return None;
+    }
+    let (dc, ddc) = if r > 0.0 {
+        (0.5 * (1.0 + s / r), 0.5 * eps * eps / (r * r * r))
+    } else {
+        (1.0, 0.0)
+    };
+    let energy = 1.0 / c;
+    let de = -dc / (c * c);
+    let dde = 2.0 * dc * dc / (c * c * c) - ddc / (c * c);
+    let cof = [j[1].cross(&j[2]), j[2].cross(&j[0]), j[0].cross(&j[1])];
+    let cw = cof[0] * w[0] + cof[1] * w[1] + cof[2] * w[2];
+    let jw = j[0] * w[0] + j[1] * w[1] + j[2] * w[2];
+    let ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+    // ds/dx = sum w_c (cof_c / m^(3/2) - det j_c / m^(5/2)).
+    let u = cw / m32 - jw * (det / m52);
+    let d2s = -(cw * jw.transpose() + jw * cw.transpose()) / m52
+        + jw * jw.transpose() * (5.0 / 3.0 * det / (m52 * m))
+        - Matrix3::identity() * (det * ww / m52);
+    Some((energy, u * de, u * u.transpose() * dde + d2s * de))
+}
+
+/// [`corner_energy`] with the gradient and the 3 x 3 Hessian with respect
+/// to corner `k`'s position.
+pub fn corner_energy_hessian(p: &[Vec3; 8], eps: f64, k: usize) -> Option<(f64, Vec3, Matrix3)> {
+    let mut total = 0.0;
+    let mut g = Vec3::zeros();
+    let mut h = Matrix3::zeros();
+    for &f in &FRAMES_OF_CORNER[k] {
+        let (e, ge, he) = frame_energy_in(&frame(p, f), &FRAME_WEIGHTS[f][k], eps)?;
+        total += e;
+        g += ge;
+        h += he;
+    }
+    Some((total, g, h))
 }
 
 /// The frames each corner appears in: its own, its three neighbours' and the centre.
@@ -250,6 +307,39 @@ mod tests {
                         g[d]
                     );
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn the_hessian_matches_finite_differences_of_the_gradient() {
+        let mut p = cube();
+        p[6] += Vec3::new(0.3, -0.2, 0.4);
+        p[1] += Vec3::new(-0.1, 0.25, 0.05);
+        p[3] += Vec3::new(0.05, -0.1, 0.2);
+        for eps in [0.0, 0.3] {
+            for k in [0, 1, 6] {
+                let (e, g, h) = corner_energy_hessian(&p, eps, k).unwrap();
+                let mut g0 = Vec3::zeros();
+                let e0 = corner_energy(&p, eps, k, Some(&mut g0)).unwrap();
+                assert!((e - e0).abs() < 1e-12 * e0.abs());
+                assert!((g - g0).norm() < 1e-12 * (1.0 + g0.norm()));
+                let delta = 1e-6;
+                for d in 0..3 {
+                    let (mut a, mut b) = (p, p);
+                    a[k][d] += delta;
+                    b[k][d] -= delta;
+                    let (mut ga, mut gb) = (Vec3::zeros(), Vec3::zeros());
+                    corner_energy(&a, eps, k, Some(&mut ga)).unwrap();
+                    corner_energy(&b, eps, k, Some(&mut gb)).unwrap();
+                    let fd = (ga - gb) / (2.0 * delta);
+                    let col = h.column(d).into_owned();
+                    assert!(
+                        (fd - col).norm() < 1e-5 * (1.0 + fd.norm()),
+                        "eps {eps} corner {k} column {d}: {fd:?} vs {col:?}"
+                    );
+                }
+                assert!((h - h.transpose()).norm() < 1e-9 * (1.0 + h.norm()));
             }
         }
     }

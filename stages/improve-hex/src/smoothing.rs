@@ -2,9 +2,9 @@
 //! smoothing of the vertices by the frame barrier energy of
 //! [`crate::frame_energy`], one vertex at a time (nonlinear Gauss-Seidel).
 //!
-//! Each free vertex takes a Newton step on the energy of its hexes (Hessian by
-//! finite differences of the exact gradient, gradient descent where it is not
-//! positive definite), with a backtracking line search. A step is accepted
+//! Each free vertex takes a Newton step on the energy of its hexes (exact
+//! Hessian, gradient descent where it is not positive definite), with a
+//! backtracking line search. A step is accepted
 //! only if it lowers the energy and no incident hex ends below the smaller of
 //! its old scaled Jacobian and the floor (the larger of `floor` and the
 //! starting minimum): hexes above the floor stay above it, hexes below it
@@ -37,7 +37,9 @@ use polycube_mesh::quality::{HEX_CORNER_NEIGHBORS, hex_scaled_jacobian};
 use polycube_mesh::{HexMesh, Vec3};
 use polycube_pipeline::StageError;
 
-use crate::frame_energy::{corner_energy, min_shape_ratio};
+type Matrix3 = nalgebra::Matrix3<f64>;
+
+use crate::frame_energy::{corner_energy, corner_energy_hessian, min_shape_ratio};
 use crate::surface::{Surface, SurfaceQuery};
 
 /// Distance to an input crease, in local edge lengths, within which a
@@ -163,14 +165,24 @@ pub(crate) fn corners(hex: &HexMesh, h: usize, k: usize, x: &Vec3) -> [Vec3; 8] 
     p
 }
 
-/// The energy of the hexes around one vertex at `x`, with its gradient.
-fn local(hex: &HexMesh, around: &[(usize, usize)], x: &Vec3, eps: f64) -> Option<(f64, Vec3)> {
-    let mut g = Vec3::zeros();
+/// The energy of the hexes around one vertex at `x`, with its gradient and
+/// its exact 3 x 3 Hessian.
+fn local(
+    hex: &HexMesh,
+    around: &[(usize, usize)],
+    x: &Vec3,
+    eps: f64,
+) -> Option<(f64, Vec3, Matrix3)> {
     let mut e = 0.0;
+    let mut g = Vec3::zeros();
+    let mut hess = Matrix3::zeros();
     for &(h, k) in around {
-        e += corner_energy(&corners(hex, h, k, x), eps, k, Some(&mut g))?;
+        let (eh, gh, hh) = corner_energy_hessian(&corners(hex, h, k, x), eps, k)?;
+        e += eh;
+        g += gh;
+        hess += hh;
     }
-    Some((e, g))
+    Some((e, g, hess))
 }
 
 fn local_energy(hex: &HexMesh, around: &[(usize, usize)], x: &Vec3, eps: f64) -> Option<f64> {
@@ -448,7 +460,7 @@ impl Sweeps<'_, '_> {
         eps: f64,
         roles: &[Role],
     ) -> Option<Step> {
-        let (e0, g) = local(hex, around, x, eps)?;
+        let (e0, g, hess) = local(hex, around, x, eps)?;
         let h = local_length(hex, around, v);
         // A vertex with no length around it (NaN or zero) cannot step,
         // and one whose energy a whole edge length would change by less
@@ -465,7 +477,7 @@ impl Sweeps<'_, '_> {
             Some(n) => d - n * n.dot(&d),
             None => d,
         };
-        let mut d = newton_direction(hex, around, x, eps, h, &g).map(tangent);
+        let mut d = newton_direction(&hess, &g).map(tangent);
         let gt = tangent(g);
         if d.is_none_or(|d| d.dot(&gt) >= 0.0) {
             let len = gt.norm();
@@ -584,27 +596,9 @@ fn restrict_to_bad(
     }
 }
 
-/// The Newton step -H^-1 g with H from finite differences of the gradient;
-/// `None` where H is not positive definite.
-fn newton_direction(
-    hex: &HexMesh,
-    around: &[(usize, usize)],
-    x: &Vec3,
-    eps: f64,
-    h: f64,
-    g: &Vec3,
-) -> Option<Vec3> {
-    let delta = 1e-5 * h;
-    let mut hess = nalgebra::Matrix3::<f64>::zeros();
-    for j in 0..3 {
-        let mut y = *x;
-        y[j] += delta;
-        let (_, gj) = local(hex, around, &y, eps)?;
-        hess.set_column(j, &((gj - g) / delta));
-    }
-    let sym = (hess + hess.transpose()) * 0.5;
-    let chol = sym.cholesky()?;
-    Some(-chol.solve(g))
+/// The Newton step -H^-1 g; `None` where H is not positive definite.
+fn newton_direction(hess: &Matrix3, g: &Vec3) -> Option<Vec3> {
+    hess.cholesky().map(|c| -c.solve(g))
 }
 
 #[cfg(test)]
