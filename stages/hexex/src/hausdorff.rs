@@ -151,8 +151,15 @@ impl<'a> TriangleBvh<'a> {
         }
         let mut best_t = (*hint).min(self.triangles.len() - 1);
         let mut best2 = (closest_point_on_triangle(p, &self.triangles[best_t]) - p).norm_squared();
-        let mut stack: Vec<usize> = vec![0];
-        while let Some(n) = stack.pop() {
+        // A fixed stack, not a Vec: this runs once per sample point and per
+        // sliding step, and the allocation showed in the profile. Median
+        // splits keep the depth at most 32 for u32 indices, and the stack
+        // holds at most one node per level plus one.
+        let mut stack = [0u32; 64];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let n = stack[top] as usize;
             let node = &self.nodes[n];
             if box_distance2(p, &node.lo, &node.hi) >= best2 {
                 continue;
@@ -172,13 +179,10 @@ impl<'a> TriangleBvh<'a> {
             let (a, b) = (n + 1, node.right as usize);
             let da = box_distance2(p, &self.nodes[a].lo, &self.nodes[a].hi);
             let db = box_distance2(p, &self.nodes[b].lo, &self.nodes[b].hi);
-            if da <= db {
-                stack.push(b);
-                stack.push(a);
-            } else {
-                stack.push(a);
-                stack.push(b);
-            }
+            let (far, near) = if da <= db { (b, a) } else { (a, b) };
+            stack[top] = far as u32;
+            stack[top + 1] = near as u32;
+            top += 2;
         }
         *hint = best_t;
         best2.sqrt()
