@@ -6,8 +6,8 @@
 //! Medit (`.mesh`) and VTK (`.vtk`) as far as their stages ran,
 //! `report.json`, the daemon's pictures and page, and `quality.svg`, the
 //! histograms of scaled Jacobian, shape and stretch of the final hex mesh
-//! (the paper's Fig. 13), with `quality_raw.svg` for the mesh as extracted
-//! (both made by the daemon). Paths written go to stdout; progress to
+//! (the paper's Fig. 13; the report's `hex` section), with `quality_raw.svg`
+//! for the mesh as extracted (`extraction`; both made by the daemon). Paths written go to stdout; progress to
 //! stderr.
 
 use std::path::{Path, PathBuf};

@@ -10,7 +10,7 @@
 
 use polycube_api::pb::{self, Artifact, MeshFormat};
 use polycube_hard_align::domain::{domain_mesh, label_code};
-use polycube_hexex::{hex_cell_data, hex_quality, histogram_svg};
+use polycube_hexex::{hex_cell_data, hex_quality, histogram_svg, histogram_svg_of_section};
 use polycube_mesh::hex_mesh::{NO_LABEL, NO_PATCH};
 use polycube_mesh::io::{
     Cells, DataArray, Facets, MeshOutput, SolverMesh, write_inp, write_medit, write_msh, write_vtk,
@@ -80,14 +80,29 @@ pub fn artifact_file(
             let hex = require_hex(state)?;
             Ok((format!("{stem}.hex.png"), png(&hex_scene(hex))?))
         }
+        // Drawn from the report's sections, so each picture shows what its
+        // section says: `hex` the mesh as written, `extraction` as extracted.
         Artifact::QualitySvg => {
             let hex = require_hex(state)?;
-            let svg = histogram_svg(&hex_quality(hex));
+            let svg = state
+                .report
+                .get("hex")
+                .and_then(histogram_svg_of_section)
+                .unwrap_or_else(|| histogram_svg(&hex_quality(hex)));
             Ok((format!("{stem}.quality.svg"), svg.into_bytes()))
         }
         Artifact::QualityRawSvg => {
-            let hex = state.raw_hex.as_ref().ok_or_else(no_hex)?;
-            let svg = histogram_svg(&hex_quality(hex));
+            let svg = match state
+                .report
+                .get("extraction")
+                .and_then(histogram_svg_of_section)
+            {
+                Some(svg) => svg,
+                None => {
+                    let raw = state.raw_hex.as_ref().or(state.hex.as_ref());
+                    histogram_svg(&hex_quality(raw.ok_or_else(no_hex)?))
+                }
+            };
             Ok((format!("{stem}.quality_raw.svg"), svg.into_bytes()))
         }
         Artifact::ReportHtml => {

@@ -81,6 +81,8 @@ impl Plugins {
         let mut registry = self.registry.write().unwrap_or_else(|p| p.into_inner());
         let mut registered: Vec<(StageKind, String)> = Vec::new();
         for stage in stages {
+            // A plugin's improve_hex gets the `hex` section of its mesh from the host.
+            let stage = polycube_engine::hosted(stage);
             let info = stage.info();
             if let Err(e) = registry.register(stage) {
                 for (k, n) in &registered {

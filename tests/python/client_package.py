@@ -34,7 +34,7 @@ def main():
             "surface": mesh.is_surface,
             "inspected": inspected["model"],
             "tetrahedralize": mesh.report["tetrahedralize"],
-            "hexes": mesh.report["improve_hex"]["final"]["hexes"],
+            "hexes": mesh.report["hex"]["hexes"],
             "verdict": mesh.verdict,
             "written": written,
             "inp_upload": refused,

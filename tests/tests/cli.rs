@@ -4,6 +4,8 @@
 use std::process::Output;
 
 use polycube_e2e::*;
+use polycube_mesh::Vec3;
+use polycube_mesh::quality::hex_scaled_jacobian;
 
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
@@ -197,6 +199,34 @@ fn run_writes_the_quality_picture_of_the_improved_mesh_and_improve_hex_can_be_sw
         improved["min_scaled_jacobian"].as_f64().unwrap() > 0.0,
         "{report}"
     );
+    // `hex` describes hex.mesh as written: its worst hex, recomputed from
+    // the file read back; `extraction` the extracted mesh, which was worse.
+    let bytes = std::fs::read(out.join("hex.mesh")).expect("hex.mesh reads");
+    let written = polycube_mesh::io::read_bytes("hex.mesh", &bytes).expect("hex.mesh parses");
+    let min = written
+        .hexes
+        .iter()
+        .map(|h| hex_scaled_jacobian(&h.map(|v| Vec3::from(written.positions[v]))))
+        .fold(f64::INFINITY, f64::min);
+    let reported = report["hex"]["scaled_jacobian"]["min"].as_f64().unwrap();
+    assert!(
+        (reported - min).abs() < 1e-12,
+        "report {reported}, file {min}"
+    );
+    assert_eq!(report["hex"]["hexes"], written.hexes.len(), "{report}");
+    assert_eq!(
+        report["hex"]["min_scaled_jacobian"],
+        improved["min_scaled_jacobian"]
+    );
+    let extracted = &report["extraction"];
+    assert!(
+        extracted["scaled_jacobian"]["min"].as_f64().unwrap() < 0.0,
+        "{report}"
+    );
+    assert_eq!(
+        report["improve_hex"]["raw"]["min_scaled_jacobian"],
+        extracted["min_scaled_jacobian"]
+    );
     let svg = std::fs::read_to_string(out.join("quality.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
     // The picture is of the final mesh: its hex count, none negative.
@@ -212,7 +242,7 @@ fn run_writes_the_quality_picture_of_the_improved_mesh_and_improve_hex_can_be_sw
     .round();
     let title = format!(
         "{} hexes; scaled Jacobian &lt; 0: {negative} (",
-        report["hex"]["hexes"]
+        report["extraction"]["hexes"]
     );
     assert!(raw_svg.contains(&title), "{title} not in the raw picture");
 
@@ -222,6 +252,10 @@ fn run_writes_the_quality_picture_of_the_improved_mesh_and_improve_hex_can_be_sw
     assert_eq!(section["enabled"], false, "{report}");
     assert_eq!(section["final"], section["raw"]);
     assert_eq!(section["final"]["hexes"], report["hex"]["hexes"]);
+    assert_eq!(
+        report["hex"], report["extraction"],
+        "nothing improved: one mesh"
+    );
 }
 
 #[test]

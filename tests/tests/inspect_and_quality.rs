@@ -153,8 +153,8 @@ fn the_quality_artifacts_are_the_pictures_run_writes() {
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
     for (artifact, file, section) in [
-        ("quality-svg", "exported.svg", "final"),
-        ("quality-raw-svg", "exported_raw.svg", "raw"),
+        ("quality-svg", "exported.svg", "hex"),
+        ("quality-raw-svg", "exported_raw.svg", "extraction"),
     ] {
         let path = out.join(file);
         let e = cli(
@@ -170,7 +170,7 @@ fn the_quality_artifacts_are_the_pictures_run_writes() {
         let svg = std::fs::read_to_string(&path).unwrap();
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
         // The picture is of that mesh: its hex count and its negative hexes.
-        let figures = &report["improve_hex"][section];
+        let figures = &report[section];
         let negative = (figures["negative_scaled_jacobian"].as_f64().unwrap()
             * figures["hexes"].as_f64().unwrap())
         .round();

@@ -81,12 +81,7 @@ fn an_stl_runs_end_to_end_and_every_solver_format_reads_back() {
         / t["surface_volume"].as_f64().unwrap();
     // Steiner points TetGen puts on the surface sit on it up to rounding.
     assert!(relative < 1e-6, "{t}");
-    assert!(
-        report["improve_hex"]["final"]["min_scaled_jacobian"]
-            .as_f64()
-            .unwrap()
-            > 0.0
-    );
+    assert!(report["hex"]["scaled_jacobian"]["min"].as_f64().unwrap() > 0.0);
     assert_eq!(
         report["hex"]["boundary_patches"]["untagged_faces"], 0,
         "{report:#}"

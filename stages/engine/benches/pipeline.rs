@@ -136,19 +136,12 @@ fn run_model(path: &Path, registry: &polycube_pipeline::Registry, limit: f64) {
     let r = serde_json::to_value(&run.state.report).unwrap_or_default();
     let num = |v: &serde_json::Value| v.as_f64().map_or("-".into(), |x| format!("{x}"));
     let three = |v: &serde_json::Value| v.as_f64().map_or("-".into(), |x| format!("{x:.3}"));
-    let written = if r["improve_hex"]["final"].is_object() {
-        (
-            &r["improve_hex"]["final"]["hexes"],
-            &r["improve_hex"]["final"]["closed_manifold"],
-            &r["improve_hex"]["final"]["min_scaled_jacobian"],
-        )
-    } else {
-        (
-            &r["hex"]["hexes"],
-            &r["hex"]["closed_manifold"],
-            &r["hex"]["scaled_jacobian"]["min"],
-        )
-    };
+    // `hex` describes the mesh as written (after improve_hex when it ran).
+    let written = (
+        &r["hex"]["hexes"],
+        &r["hex"]["closed_manifold"],
+        &r["hex"]["scaled_jacobian"]["min"],
+    );
     let verdict = match &run.verdict {
         Some(v) if v.valid => "valid".to_string(),
         Some(v) => format!("invalid: {}", v.reasons.join("; ")),

@@ -129,7 +129,7 @@ fn run_model(
         .map(|(_, s)| s)
         .sum();
     let r = serde_json::to_value(&run.state.report).unwrap_or_default();
-    let written = &r["improve_hex"]["final"];
+    let written = &r["hex"];
     let f = |v: &Value, digits: usize| {
         v.as_f64()
             .map_or("-".to_string(), |x| format!("{x:.digits$}"))

@@ -251,7 +251,7 @@ fn main() {
                 );
             }
             StageKind::ImproveHex => {
-                let h = &r["improve_hex"]["final"];
+                let h = &r["hex"];
                 println!(
                     "improve {secs:.2}s: hexes {} closed {} minSJ {}",
                     h["hexes"], h["closed_manifold"], h["min_scaled_jacobian"]
@@ -262,7 +262,7 @@ fn main() {
     }
     let r: serde_json::Value = serde_json::to_value(&state.report).unwrap();
     let r = &r;
-    let f = &r["improve_hex"]["final"];
+    let f = &r["hex"];
     let valid = r["repair"]["inverted_after"] == 0
         && f["closed_manifold"] == true
         && f["min_scaled_jacobian"].as_f64().is_some_and(|x| x > 0.0)

@@ -1,13 +1,15 @@
 //! The built-in implementations of every stage, registered in one registry.
 //! The daemon, the CLI and the benchmarks start from [`builtin_registry`];
-//! plugins add to it at run time. A stage with no implementation here (and
-//! none loaded) answers `StageError::Unimplemented`.
+//! plugins add to it at run time, each through [`hosted`]. A stage with no
+//! implementation here (and none loaded) answers `StageError::Unimplemented`.
 
 use std::sync::Arc;
 
 use polycube_pipeline::{Registry, Stage};
 
+pub mod hosted;
 pub mod pipeline;
+pub use hosted::{hosted, report_written_hex};
 pub use pipeline::{Choice, PipelineRun, run_pipeline};
 
 /// Every built-in implementation; the first of each stage is its default.

@@ -178,7 +178,7 @@ fn check_model(path: PathBuf) {
     )
     .expect("the hex mesh writes");
     let file = check_file(&bytes);
-    let written = &report["improve_hex"]["final"];
+    let written = &report["hex"];
     println!(
         "{model:<15} labels {:<18} patches {:>3} (stage I) {:>3} (stage II) | hexes {:>6} min SJ {:.3} volume {:.4} hausdorff {:.4} | refinements {} | {:.1} s | {}",
         verdict.labels,
@@ -209,10 +209,20 @@ fn check_model(path: PathBuf) {
         file.bad_edges
     );
     assert!(file.boundary_quads > 0);
+    // `hex` describes the mesh as written, `extraction` the one extracted.
     assert_eq!(
-        report["hex"]["boundary"]["quads"].as_u64().map(|_| ()),
-        Some(()),
-        "{model}: the report describes the extracted boundary"
+        report["hex"]["hexes"].as_u64(),
+        Some(file.hexes as u64),
+        "{model}: the report's hex section describes the written mesh"
+    );
+    assert_eq!(
+        report["hex"]["boundary"]["quads"].as_u64(),
+        Some(file.boundary_quads as u64),
+        "{model}: the report describes the written boundary"
+    );
+    assert!(
+        report["extraction"]["boundary"]["quads"].is_u64(),
+        "{model}: the extraction section is there"
     );
     // Every boundary face of the final mesh names the patch it lies on, so
     // solver formats can put loads on it.

@@ -48,6 +48,25 @@ pub fn histogram_svg(q: &HexQuality) -> String {
     )
 }
 
+/// [`histogram_svg_of_counts`] of a report section's `histogram` (the
+/// report's `extraction` or `hex`), `None` when it holds no [`BINS`] counts
+/// of each measure.
+pub fn histogram_svg_of_section(section: &Value) -> Option<String> {
+    let counts = |key: &str| -> Option<Vec<usize>> {
+        let values = section.get("histogram")?.get(key)?.as_array()?;
+        let counts: Option<Vec<usize>> = values
+            .iter()
+            .map(|v| v.as_u64().and_then(|c| usize::try_from(c).ok()))
+            .collect();
+        counts.filter(|c| c.len() == BINS)
+    };
+    Some(histogram_svg_of_counts(&[
+        counts("scaled_jacobian")?,
+        counts("shape")?,
+        counts("stretch")?,
+    ]))
+}
+
 /// [`histogram_svg`] from the counts of scaled Jacobian, shape and stretch in
 /// [`BINS`] bins over [-1, 1], as the report's `histogram` holds them: a
 /// picture of a mesh that is no longer at hand (the raw hex mesh). Hexes
@@ -202,5 +221,8 @@ mod tests {
                 .collect::<Vec<_>>()
         });
         assert_eq!(histogram_svg_of_counts(&counts), svg);
+        let section = json!({ "histogram": json });
+        assert_eq!(histogram_svg_of_section(&section).as_deref(), Some(&*svg));
+        assert!(histogram_svg_of_section(&json!({"histogram": {"shape": [1]}})).is_none());
     }
 }

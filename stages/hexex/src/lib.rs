@@ -29,12 +29,16 @@ pub mod write;
 pub use grid_points::{DEFAULT_TOLERANCE, GridPoints, find_grid_points};
 pub use hex_boundary::{HexBoundary, hex_boundary};
 pub use hex_cells::{HexCells, extract_cells};
-pub use histogram::{histogram_json, histogram_svg, histogram_svg_of_counts};
+pub use histogram::{
+    histogram_json, histogram_svg, histogram_svg_of_counts, histogram_svg_of_section,
+};
 pub use quality_report::{
-    HexQuality, QualityReport, Summary, hex_quality, hex_volume, quality_report,
+    HexQuality, QualityReport, Summary, bounding_box_diagonal, hex_quality, hex_volume,
+    quality_report,
 };
 pub use stage::{
-    ExtractHex, ExtractOptions, Extraction, extract_and_report, extract_hex, hex_report,
+    ExtractHex, ExtractOptions, Extraction, boundary_patches_json, extract_and_report, extract_hex,
+    hex_report, hex_section,
 };
 pub use tet_charts::{GridMap, TetCharts, TetState};
 pub use write::{hex_cell_data, write_hex};

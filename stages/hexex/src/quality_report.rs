@@ -153,23 +153,23 @@ pub struct QualityReport {
     pub boundary: HexBoundary,
     /// Euler characteristic of the input boundary, to compare with the hex boundary's.
     pub input_euler_characteristic: i64,
-    /// Distances between the hex boundary (a) and the input boundary (b).
+    /// Distances between the hex boundary (a) and the input tet mesh's boundary (b).
     pub hausdorff: Hausdorff,
-    /// The input's bounding-box diagonal.
+    /// The diagonal of the input tet mesh's bounding box.
     pub diagonal: f64,
     /// Total hex volume.
     pub hex_volume: f64,
-    /// Input volume.
+    /// The input tet mesh's volume.
     pub input_volume: f64,
 }
 
 impl QualityReport {
-    /// Hausdorff distance relative to the input's bounding-box diagonal.
+    /// Two-sided Hausdorff distance to the input tet mesh's boundary over the diagonal of its bounding box.
     pub fn hausdorff_relative(&self) -> f64 {
         self.hausdorff.distance() / self.diagonal
     }
 
-    /// Hex volume over input volume.
+    /// Hex volume over the input tet mesh's volume.
     pub fn volume_ratio(&self) -> f64 {
         self.hex_volume / self.input_volume
     }
@@ -235,7 +235,21 @@ pub fn edge_lengths(hex: &HexMesh) -> Vec<f64> {
     lengths
 }
 
-/// Measures `hex` against the tet mesh it was extracted from.
+/// The diagonal of the bounding box of `input`'s vertices.
+pub fn bounding_box_diagonal(input: &TetMesh) -> f64 {
+    let positions = input.positions();
+    let lo = positions
+        .iter()
+        .fold(Vec3::repeat(f64::INFINITY), |a, p| a.inf(p));
+    let hi = positions
+        .iter()
+        .fold(Vec3::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
+    (hi - lo).norm()
+}
+
+/// Measures `hex` against `input`, the pipeline's tet mesh as loaded and
+/// prepared (`PipelineState::mesh`: its split leaves the boundary surface
+/// and the volume as they were), whichever stage made `hex`.
 pub fn quality_report(hex: &HexMesh, input: &TetMesh) -> QualityReport {
     let quality = hex_quality(hex);
     let boundary = hex_boundary(hex);
@@ -246,13 +260,7 @@ pub fn quality_report(hex: &HexMesh, input: &TetMesh) -> QualityReport {
         .iter()
         .map(|b| b.vertices.map(|v| positions[v]))
         .collect();
-    let lo = positions
-        .iter()
-        .fold(Vec3::repeat(f64::INFINITY), |a, p| a.inf(p));
-    let hi = positions
-        .iter()
-        .fold(Vec3::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
-    let diagonal = (hi - lo).norm();
+    let diagonal = bounding_box_diagonal(input);
     let hex_triangles = quad_triangles(hex, &boundary.quads);
     let hausdorff = hausdorff(
         &hex_triangles,

@@ -4,6 +4,7 @@
 use std::sync::Arc;
 use std::time::Instant;
 
+use polycube_mesh::hex_mesh::{BoundaryFace, NO_PATCH};
 use polycube_mesh::{HexMesh, TetMesh, Vec3};
 use polycube_pipeline::labeling::state_label_structure;
 use polycube_pipeline::{
@@ -72,7 +73,7 @@ pub struct Extraction {
 }
 
 impl Extraction {
-    /// The extraction counts, for the `hex` report section.
+    /// The extraction counts, for the `extraction` (and `hex`) report section.
     pub fn to_json(&self) -> Value {
         let c = &self.cells;
         json!({
@@ -164,8 +165,8 @@ pub fn extract_hex(
     })
 }
 
-/// The `hex` report section: the quality report, the extraction counts, the
-/// histograms and the times.
+/// The `extraction` report section: the quality report, the extraction
+/// counts, the histograms and the times.
 pub fn hex_report(extraction: &Extraction, quality: &QualityReport, report_seconds: f64) -> Value {
     let mut section = quality.to_json();
     if let (Some(obj), Value::Object(counts)) = (section.as_object_mut(), extraction.to_json()) {
@@ -184,7 +185,54 @@ pub fn hex_report(extraction: &Extraction, quality: &QualityReport, report_secon
     section
 }
 
-/// Runs extraction and the report on a state; the new hex mesh and the `hex` section.
+/// The `boundary_patches` figures of a hex mesh's tagged boundary faces:
+/// how many faces, how many of them name no patch, how many patches.
+pub fn boundary_patches_json(faces: &[BoundaryFace]) -> Value {
+    let patches: std::collections::BTreeSet<u32> = faces
+        .iter()
+        .map(|f| f.patch)
+        .filter(|&p| p != NO_PATCH)
+        .collect();
+    json!({
+        "faces": faces.len(),
+        "untagged_faces": faces.iter().filter(|f| f.patch == NO_PATCH).count(),
+        "patches": patches.len(),
+    })
+}
+
+/// The `hex` section of `hex`, a mesh a later stage made from the extracted
+/// one (improve_hex), measured by [`quality_report`] against `input` as
+/// extraction measures its mesh. It has the keys of the `extraction`
+/// section (when given): its counts of how the mesh was extracted are kept,
+/// every figure of the mesh itself is recomputed. The quality report comes
+/// with it, for figures drawn from it.
+pub fn hex_section(
+    hex: &HexMesh,
+    input: &TetMesh,
+    extraction: Option<&Value>,
+) -> (Value, QualityReport) {
+    let start = Instant::now();
+    let quality = quality_report(hex, input);
+    let seconds = start.elapsed().as_secs_f64();
+    let mut section = match extraction {
+        Some(Value::Object(e)) => e.clone(),
+        _ => serde_json::Map::new(),
+    };
+    if let Value::Object(figures) = quality.to_json() {
+        section.extend(figures);
+    }
+    section.insert("vertices".into(), json!(hex.positions.len()));
+    section.insert("histogram".into(), histogram_json(&quality.quality));
+    section.insert(
+        "boundary_patches".into(),
+        boundary_patches_json(&hex.boundary),
+    );
+    section.insert("time_s".into(), json!({"quality_report": seconds}));
+    (Value::Object(section), quality)
+}
+
+/// Runs extraction and the report on a state; the new hex mesh and its
+/// section (the report's `extraction` and, until improve_hex, `hex`).
 pub fn extract_and_report(
     state: &PipelineState,
     options: &ExtractOptions,
@@ -215,7 +263,7 @@ pub fn extract_and_report(
         (Some(s), Some(l)) => (s.patch_of, l.clone()),
         _ => (Vec::new(), Vec::new()),
     };
-    let (faces, untagged) = tag_faces(
+    let (faces, _) = tag_faces(
         &hex,
         &extraction.facets_under_faces,
         &patch_of,
@@ -223,15 +271,7 @@ pub fn extract_and_report(
         &state.mesh.boundary_refs,
     );
     if let Some(obj) = section.as_object_mut() {
-        let patches: std::collections::BTreeSet<u32> = faces.iter().map(|f| f.patch).collect();
-        obj.insert(
-            "boundary_patches".into(),
-            json!({
-                "faces": faces.len(),
-                "untagged_faces": untagged,
-                "patches": patches.iter().filter(|&&p| p != polycube_mesh::hex_mesh::NO_PATCH).count(),
-            }),
-        );
+        obj.insert("boundary_patches".into(), boundary_patches_json(&faces));
     }
     hex.boundary = faces;
     Ok((hex, section))
@@ -286,6 +326,10 @@ impl Stage for ExtractHex {
         ctx.progress(Some(1.0), format!("{} hexes extracted", hex.hexes.len()));
         let mut next = state.clone();
         next.hex = Some(Arc::new(hex));
+        // `hex` describes the mesh as it stands (improve_hex replaces it);
+        // `extraction` keeps the extracted mesh's figures for improve_hex's
+        // side by side and the raw histogram.
+        next.report.insert("extraction".into(), section.clone());
         next.report.insert("hex".into(), section);
         Ok(next)
     }

@@ -358,6 +358,10 @@ fn the_stage_sets_the_hex_mesh_and_refuses_bad_input_without_touching_the_state(
     let next = run_stage(&ExtractHex, &good, &Params::default(), &mut ctx).unwrap();
     assert_eq!(next.hex.as_ref().unwrap().hexes.len(), 2);
     let section = &next.report["hex"];
+    assert_eq!(
+        section, &next.report["extraction"],
+        "the same mesh until improve_hex"
+    );
     for key in [
         "hexes",
         "min_scaled_jacobian",

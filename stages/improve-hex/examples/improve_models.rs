@@ -76,7 +76,10 @@ fn main() {
             start.elapsed().as_secs_f64(),
         );
         if !s["raw"]["closed_manifold"].as_bool().unwrap_or(false) {
-            eprintln!("{name}: raw boundary {}", state.report["hex"]["boundary"]);
+            eprintln!(
+                "{name}: raw boundary {}",
+                state.report["extraction"]["boundary"]
+            );
         }
         eprintln!(
             "{name}: padded {} candidates {} padding {} smoothing {} time {}",

@@ -8,7 +8,9 @@
 //! floor it was above. [`PadAndSmooth`] is the built-in stage: it keeps the
 //! padded mesh only where the layer helps ([`improve`]) and reports the
 //! extracted and the final figures side by side in the `improve_hex` report
-//! section; the pipeline keeps the extracted mesh as `raw_hex`.
+//! section (the extracted ones taken from the `extraction` section, not
+//! measured again) and the final mesh's full `hex` section; the pipeline
+//! keeps the extracted mesh as `raw_hex`.
 
 pub mod frame_energy;
 pub mod padding;
@@ -22,5 +24,8 @@ mod tests;
 
 pub use padding::{DEFAULT_DEPTH, Padding, pad};
 pub use smoothing::{CREASE_GAP, SmoothOptions, Smoothing, smooth};
-pub use stage::{ImproveOptions, PARAMETERS, PadAndSmooth, PadMode, figures, improve};
+pub use stage::{
+    ImproveOptions, Improved, PARAMETERS, PadAndSmooth, PadMode, figures, figures_of_section,
+    improve,
+};
 pub use surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};

@@ -12,7 +12,10 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use polycube_hexex::{QualityReport, Summary, hex_quality, histogram_json, quality_report};
+use polycube_hexex::{
+    QualityReport, Summary, bounding_box_diagonal, hex_quality, hex_section, histogram_json,
+    quality_report,
+};
 use polycube_mesh::HexMesh;
 use polycube_pipeline::{
     ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
@@ -180,6 +183,31 @@ pub fn figures(q: &QualityReport) -> Value {
     })
 }
 
+/// [`figures`] read from a full quality section (the report's `extraction`
+/// or `hex`, which hold [`QualityReport::to_json`]'s keys), so the raw mesh
+/// is not measured a second time; `None` when it lacks them.
+pub fn figures_of_section(section: &Value) -> Option<Value> {
+    let short = |key: &str, third: &str| {
+        let s = &section[key];
+        json!({"min": s["min"], "mean": s["mean"], third: s[third]})
+    };
+    let figures = json!({
+        "hexes": section.get("hexes")?.as_u64()?,
+        "min_scaled_jacobian": section.get("min_scaled_jacobian")?,
+        "mean_scaled_jacobian": section.get("mean_scaled_jacobian")?,
+        "negative_scaled_jacobian": section.get("negative_scaled_jacobian")?,
+        "nonpositive_scaled_jacobian": section.get("nonpositive_scaled_jacobian")?,
+        "shape": short("shape", "p1"),
+        "stretch": short("stretch", "p1"),
+        "edge_length": short("edge_length", "max"),
+        "hausdorff_rel": section.get("hausdorff_rel")?,
+        "volume_ratio": section.get("volume_ratio")?,
+        "closed_manifold": section.get("closed_manifold")?.as_bool()?,
+        "boundary_quads": section["boundary"].get("quads")?.as_u64()?,
+    });
+    Some(figures)
+}
+
 fn finite(x: f64) -> Value {
     if x.is_finite() { json!(x) } else { Value::Null }
 }
@@ -244,21 +272,46 @@ fn candidate(
     })
 }
 
+/// What [`improve`] made: the final mesh and its two report sections.
+#[derive(Debug, Clone)]
+pub struct Improved {
+    /// The final hex mesh.
+    pub hex: HexMesh,
+    /// The `improve_hex` section: raw and final figures side by side, what was tried.
+    pub section: Value,
+    /// The `hex` section of the final mesh ([`hex_section`]).
+    pub hex_section: Value,
+}
+
+/// The raw mesh's figures and worst scaled Jacobian: from the report's
+/// `extraction` section when it is there (extraction measured the same mesh,
+/// Hausdorff distance included), else measured now.
+fn raw_figures(state: &PipelineState, raw: &HexMesh) -> (Value, f64) {
+    if let Some(figures) = state.report.get("extraction").and_then(figures_of_section)
+        && figures["hexes"].as_u64() == Some(raw.hexes.len() as u64)
+    {
+        let min = figures["min_scaled_jacobian"].as_f64().unwrap_or(f64::NAN);
+        return (figures, min);
+    }
+    let q = quality_report(raw, state.mesh.mesh());
+    (figures(&q), q.scaled_jacobian.min)
+}
+
 /// Pads and smooths `raw` against the input of `state` (see the module
-/// comment for when it pads); the final mesh and the `improve_hex` section.
+/// comment for when it pads); the final mesh and its sections.
 pub fn improve(
     state: &PipelineState,
     raw: &HexMesh,
     options: &ImproveOptions,
     cancelled: &(dyn Fn() -> Result<(), StageError> + Sync),
-) -> Result<(HexMesh, Value), StageError> {
+) -> Result<Improved, StageError> {
     let input = state.mesh.mesh();
     let start = Instant::now();
-    let raw_quality = quality_report(raw, input);
+    let (raw_figures, raw_min) = raw_figures(state, raw);
     let mut t_report = start.elapsed().as_secs_f64();
     cancelled()?;
     let surface = Surface::of_input(input, options.feature_angle_deg);
-    let diagonal = raw_quality.diagonal;
+    let diagonal = bounding_box_diagonal(input);
 
     let start = Instant::now();
     let build = |padded: bool| candidate(raw, padded, &surface, diagonal, options, cancelled);
@@ -269,9 +322,7 @@ pub fn improve(
     let (first, second) = match options.pad {
         PadMode::Never => (build(false)?, None),
         PadMode::Always => (build(true)?, None),
-        PadMode::WhereItHelps if raw_quality.scaled_jacobian.min >= options.smoothing.target => {
-            (build(false)?, None)
-        }
+        PadMode::WhereItHelps if raw_min >= options.smoothing.target => (build(false)?, None),
         PadMode::WhereItHelps => {
             let (a, b) = std::thread::scope(|scope| {
                 let other = scope.spawn(|| build(true));
@@ -316,13 +367,14 @@ pub fn improve(
     cancelled()?;
 
     let start = Instant::now();
-    let final_quality = quality_report(&best.hex, input);
+    let (hex_section, final_quality) =
+        hex_section(&best.hex, input, state.report.get("extraction"));
     t_report += start.elapsed().as_secs_f64();
     let section = json!({
         "enabled": true,
         "padded": !best.padding.is_null(),
         "smoothed": options.smooth,
-        "raw": figures(&raw_quality),
+        "raw": raw_figures,
         "final": figures(&final_quality),
         "candidates": tried,
         "padding": best.padding,
@@ -343,7 +395,11 @@ pub fn improve(
         "histogram": histogram_json(&final_quality.quality),
         "time_s": {"padding_and_smoothing": t_improve, "quality_report": t_report},
     });
-    Ok((best.hex, section))
+    Ok(Improved {
+        hex: best.hex,
+        section,
+        hex_section,
+    })
 }
 
 /// The built-in `improve_hex` stage. Parameters: `enabled` (default true;
@@ -379,7 +435,8 @@ impl Stage for PadAndSmooth {
         })?;
         let mut next = state.clone();
         if !enabled {
-            let q = figures(&quality_report(&raw, state.mesh.mesh()));
+            // The mesh passes through: `hex` already describes it.
+            let (q, _) = raw_figures(state, &raw);
             next.report.insert(
                 "improve_hex".into(),
                 json!({"enabled": false, "raw": q.clone(), "final": q}),
@@ -395,17 +452,18 @@ impl Stage for PadAndSmooth {
                 Ok(())
             }
         };
-        let (hex, section) = improve(state, &raw, &options, &cancelled)?;
+        let improved = improve(state, &raw, &options, &cancelled)?;
         ctx.progress(
             Some(1.0),
             format!(
                 "{} hexes, min scaled Jacobian {}",
-                hex.hexes.len(),
-                section["final"]["min_scaled_jacobian"]
+                improved.hex.hexes.len(),
+                improved.section["final"]["min_scaled_jacobian"]
             ),
         );
-        next.hex = Some(Arc::new(hex));
-        next.report.insert("improve_hex".into(), section);
+        next.hex = Some(Arc::new(improved.hex));
+        next.report.insert("improve_hex".into(), improved.section);
+        next.report.insert("hex".into(), improved.hex_section);
         Ok(next)
     }
 }

@@ -2,8 +2,10 @@
 //! whose raw hex mesh has hexes squeezed flat where polycube edges lie on the
 //! smooth surface, every stage runs through `run_stage` with the built-in
 //! registry; the final mesh is all positive, its boundary on the input
-//! surface, the `hex` section keeps the raw numbers, a second run starts from
-//! the extracted mesh again, and `enabled = false` passes it through.
+//! surface, the `extraction` section keeps the raw numbers while `hex`
+//! describes the final mesh (as the quality report measures it afresh), a
+//! second run starts from the extracted mesh again, and `enabled = false`
+//! passes it through.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -40,6 +42,37 @@ fn f(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
 }
 
+/// `hex` is the written mesh's, as the quality report measures it afresh,
+/// with the keys extraction writes; `improve_hex.final` agrees with it.
+fn assert_hex_describes_the_final_mesh(improved: &PipelineState, input: &polycube_mesh::TetMesh) {
+    let written = improved.hex.clone().unwrap();
+    let hex_section = &improved.report["hex"];
+    let extraction = &improved.report["extraction"];
+    let fresh = polycube_hexex::quality_report(&written, input);
+    for (key, value) in fresh.to_json().as_object().unwrap() {
+        assert_eq!(&hex_section[key], value, "hex.{key}");
+    }
+    assert_eq!(
+        hex_section["histogram"],
+        polycube_hexex::histogram_json(&fresh.quality)
+    );
+    assert_eq!(
+        hex_section["boundary_patches"],
+        polycube_hexex::boundary_patches_json(&written.boundary)
+    );
+    assert_eq!(hex_section["vertices"], written.positions.len());
+    let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    assert_eq!(keys(hex_section), keys(extraction));
+    assert_ne!(
+        hex_section["scaled_jacobian"],
+        extraction["scaled_jacobian"]
+    );
+    assert_eq!(
+        improved.report["improve_hex"]["final"],
+        polycube_improve_hex::figures(&fresh)
+    );
+}
+
 #[test]
 fn the_sphere_ends_all_positive_with_its_boundary_on_the_input() {
     let Some(path) = model("sphere") else { return };
@@ -53,19 +86,27 @@ fn the_sphere_ends_all_positive_with_its_boundary_on_the_input() {
         state = run(kind, &state, &Params::default()).unwrap();
     }
     let extracted = state.hex.clone().unwrap();
-    let hex_section = state.report["hex"].clone();
+    let extraction = state.report["extraction"].clone();
+    assert_eq!(
+        state.report["hex"], extraction,
+        "before improve_hex they agree"
+    );
 
     let improved = run(StageKind::ImproveHex, &state, &Params::default()).unwrap();
     let s = &improved.report["improve_hex"];
     println!("sphere improve_hex: raw {} final {}", s["raw"], s["final"]);
     assert_eq!(
-        improved.report["hex"], hex_section,
-        "the hex section keeps the raw numbers"
+        improved.report["extraction"], extraction,
+        "the extraction section keeps the raw numbers"
     );
     assert_eq!(
         f(&s["raw"]["min_scaled_jacobian"]),
-        f(&hex_section["min_scaled_jacobian"])
+        f(&extraction["min_scaled_jacobian"])
     );
+    // The raw figures are the extraction's, taken over rather than measured again.
+    let raw_report = polycube_hexex::quality_report(&extracted, mesh.mesh());
+    assert_eq!(s["raw"], polycube_improve_hex::figures(&raw_report));
+    assert_hex_describes_the_final_mesh(&improved, mesh.mesh());
     let final_min = f(&s["final"]["min_scaled_jacobian"]);
     assert!(final_min > 0.0, "final min scaled Jacobian {final_min}");
     assert_eq!(f(&s["final"]["negative_scaled_jacobian"]), 0.0);
@@ -104,6 +145,10 @@ fn the_sphere_ends_all_positive_with_its_boundary_on_the_input() {
     let again = run(StageKind::ImproveHex, &improved, &Params::default()).unwrap();
     assert_eq!(again.hex.as_ref().unwrap().hexes.len(), hex.hexes.len());
     assert!(Arc::ptr_eq(again.raw_hex.as_ref().unwrap(), &extracted));
+    assert_eq!(
+        again.report["hex"]["scaled_jacobian"],
+        improved.report["hex"]["scaled_jacobian"]
+    );
 
     // Switched off: the extracted mesh passes through, reported on both sides.
     let off = Params::from_pairs([("enabled", "false")]);
@@ -112,6 +157,7 @@ fn the_sphere_ends_all_positive_with_its_boundary_on_the_input() {
     let p = &passed.report["improve_hex"];
     assert_eq!(p["enabled"], false);
     assert_eq!(p["raw"], p["final"]);
+    assert_eq!(passed.report["hex"], extraction);
 
     // Bad parameters are refused and leave the state as it was.
     for bad in [
@@ -128,4 +174,5 @@ fn the_sphere_ends_all_positive_with_its_boundary_on_the_input() {
     // Re-running extraction drops the improved mesh with the raw one.
     let re = run(StageKind::ExtractHex, &improved, &Params::default()).unwrap();
     assert!(re.raw_hex.is_none() && !re.report.contains_key("improve_hex"));
+    assert_eq!(re.report["hex"]["hexes"], extraction["hexes"]);
 }

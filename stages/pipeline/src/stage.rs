@@ -79,13 +79,14 @@ impl StageKind {
 
     /// The report sections this stage and the later ones write.
     pub fn report_sections_from(self) -> &'static [&'static str] {
-        const SECTIONS: [&str; 9] = [
+        const SECTIONS: [&str; 10] = [
             "tetrahedralize",
             "cut",
             "labeling",
             "alignment",
             "quantization",
             "repair",
+            "extraction",
             "hex",
             "improve_hex",
             "verdict",
@@ -98,7 +99,8 @@ impl StageKind {
             StageKind::Quantize => 4,
             StageKind::Repair => 5,
             StageKind::ExtractHex => 6,
-            StageKind::ImproveHex => 7,
+            // `hex` too: `invalidate_from` puts back the extraction's.
+            StageKind::ImproveHex => 8,
         };
         &SECTIONS[first..]
     }

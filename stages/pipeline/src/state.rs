@@ -246,6 +246,12 @@ impl PipelineState {
         for section in kind.report_sections_from() {
             self.report.remove(*section);
         }
+        // `hex` describes the mesh in `hex`: the extracted one again.
+        if kind == ImproveHex
+            && let Some(extraction) = self.report.get("extraction").cloned()
+        {
+            self.report.insert("hex".into(), extraction);
+        }
         if let Some(timings) = self
             .report
             .get_mut("timings_s")

@@ -2,7 +2,8 @@
 //! is not: the one judgement `polycube run`, RunPipeline and the report
 //! share, so a mesh a solver cannot use is never reported as a success.
 //!
-//! Valid means, for the mesh as written (after `improve_hex` when it ran):
+//! Valid means, for the mesh as written (the `hex` section: after
+//! `improve_hex` when it ran):
 //! a closed manifold boundary; every hex of scaled Jacobian strictly above
 //! zero (a hex at zero is degenerate for a solver); the volume within
 //! [`VOLUME_TOLERANCE`] of the input's; the two-sided Hausdorff distance to
@@ -123,25 +124,14 @@ pub fn refinement(
 
 /// The verdict of a report holding a hex mesh, `None` before extraction.
 pub fn verdict(report: &BTreeMap<String, Value>) -> Option<Verdict> {
+    // `hex` describes the mesh as written, after improve_hex when it ran.
     let hex = report.get("hex")?;
-    let written = report
-        .get("improve_hex")
-        .map(|i| &i["final"])
-        .filter(|f| f.is_object());
-    let (closed, min_sj, volume, hausdorff) = match written {
-        Some(f) => (
-            f["closed_manifold"].as_bool(),
-            f["min_scaled_jacobian"].as_f64(),
-            f["volume_ratio"].as_f64(),
-            f["hausdorff_rel"].as_f64(),
-        ),
-        None => (
-            hex["closed_manifold"].as_bool(),
-            hex["scaled_jacobian"]["min"].as_f64(),
-            hex["volume_ratio"].as_f64(),
-            hex["hausdorff_rel"].as_f64(),
-        ),
-    };
+    let (closed, min_sj, volume, hausdorff) = (
+        hex["closed_manifold"].as_bool(),
+        hex["scaled_jacobian"]["min"].as_f64(),
+        hex["volume_ratio"].as_f64(),
+        hex["hausdorff_rel"].as_f64(),
+    );
     let mut reasons = Vec::new();
     if closed != Some(true) {
         reasons.push("the hex mesh's boundary is not a closed manifold".to_string());
@@ -196,18 +186,23 @@ pub fn verdict(report: &BTreeMap<String, Value>) -> Option<Verdict> {
 mod tests {
     use super::*;
 
-    fn report(final_section: Value) -> BTreeMap<String, Value> {
+    fn report(hex: Value) -> BTreeMap<String, Value> {
         let mut r = BTreeMap::new();
         r.insert("labeling".into(), json!({"implementation": "successive"}));
         r.insert("repair".into(), json!({"inverted_after": 0}));
         r.insert("quantization".into(), json!({"collapsed_patches": 0}));
-        r.insert("hex".into(), json!({"closed_manifold": true}));
-        r.insert("improve_hex".into(), json!({ "final": final_section }));
+        // Stale figures elsewhere are not read: `hex` is the written mesh.
+        r.insert("extraction".into(), json!({"closed_manifold": false}));
+        r.insert(
+            "improve_hex".into(),
+            json!({"final": {"min_scaled_jacobian": -1.0}}),
+        );
+        r.insert("hex".into(), hex);
         r
     }
 
     fn good() -> Value {
-        json!({"closed_manifold": true, "min_scaled_jacobian": 0.4, "volume_ratio": 0.995, "hausdorff_rel": 0.01})
+        json!({"closed_manifold": true, "scaled_jacobian": {"min": 0.4}, "volume_ratio": 0.995, "hausdorff_rel": 0.01})
     }
 
     #[test]
@@ -218,7 +213,11 @@ mod tests {
         assert_eq!(v.line(), "verdict: valid");
         for (key, value, words) in [
             ("closed_manifold", json!(false), "closed manifold"),
-            ("min_scaled_jacobian", json!(0.0), "scaled Jacobian 0.000"),
+            (
+                "scaled_jacobian",
+                json!({"min": 0.0}),
+                "scaled Jacobian 0.000",
+            ),
             ("volume_ratio", json!(0.97), "97.0%"),
             ("hausdorff_rel", json!(0.021), "2.1%"),
         ] {

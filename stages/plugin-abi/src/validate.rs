@@ -3,7 +3,8 @@
 //! The mesh (unless the stage is tetrahedralize), the input surface, the cut
 //! (unless the stage is the cut), the history and the other stages' report
 //! sections come back exactly as they were sent; the `model` section of a
-//! new mesh is rebuilt by the host.
+//! new mesh is rebuilt by the host, and so is the `hex` section after an
+//! improve_hex (the engine's `hosted`).
 
 use polycube_pipeline::{PipelineState, StageKind};
 
@@ -93,10 +94,9 @@ pub fn check_answer(
     // run_stage keeps the extracted mesh; no plugin writes it.
     next.raw_hex = input.raw_hex.clone();
     next.history = input.history.clone();
-    let own = kind.report_sections_from().first().copied();
     let mut report = input.report.clone();
-    if let Some(own) = own {
-        match next.report.remove(own) {
+    for own in own_sections(kind) {
+        match next.report.remove(*own) {
             Some(section) if !section.is_object() => {
                 return Err(AnswerError::SectionNotObject(own));
             }
@@ -104,7 +104,17 @@ pub fn check_answer(
                 report.insert(own.to_string(), section);
             }
             None => {
-                report.remove(own);
+                report.remove(*own);
+            }
+        }
+    }
+    // An extraction written under one name describes the mesh under both.
+    if kind == StageKind::ExtractHex {
+        for (from, to) in [("hex", "extraction"), ("extraction", "hex")] {
+            if !report.contains_key(to)
+                && let Some(section) = report.get(from).cloned()
+            {
+                report.insert(to.into(), section);
             }
         }
     }
@@ -116,6 +126,16 @@ pub fn check_answer(
     }
     next.report = report;
     Ok(next)
+}
+
+/// The report sections a plugin of `kind` writes: its own, and for
+/// extract_hex both `extraction` and `hex` (the same mesh at that point).
+/// improve_hex's `hex` is the host's, measured on the mesh it returned
+/// (`polycube_engine::hosted`), as the quality report is not a plugin's to give.
+fn own_sections(kind: StageKind) -> &'static [&'static str] {
+    let from = kind.report_sections_from();
+    let count = if kind == StageKind::ExtractHex { 2 } else { 1 };
+    &from[..count.min(from.len())]
 }
 
 #[cfg(test)]
@@ -146,6 +166,25 @@ mod tests {
         assert_eq!(checked.report["model"], input.report["model"]);
         assert_eq!(checked.report["labeling"]["implementation"], "x");
         assert!(!checked.report.contains_key("hex"));
+    }
+
+    #[test]
+    fn extraction_is_written_under_both_names_and_improve_hex_leaves_hex_to_the_host() {
+        let input = cube_state();
+        let mut next = input.clone();
+        next.report
+            .insert("hex".into(), serde_json::json!({"hexes": 2}));
+        let checked = check_answer(StageKind::ExtractHex, &input, next.clone()).unwrap();
+        assert_eq!(checked.report["extraction"], checked.report["hex"]);
+        let mut before = input.clone();
+        before
+            .report
+            .insert("hex".into(), serde_json::json!({"hexes": 1}));
+        next.report
+            .insert("improve_hex".into(), serde_json::json!({"final": {}}));
+        let checked = check_answer(StageKind::ImproveHex, &before, next).unwrap();
+        assert_eq!(checked.report["hex"]["hexes"], 1);
+        assert!(checked.report["improve_hex"]["final"].is_object());
     }
 
     #[test]

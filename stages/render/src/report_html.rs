@@ -74,24 +74,12 @@ pub fn report_html(
         ("patches", &["labeling", "patches"]),
         ("corners", &["labeling", "corners"]),
         ("inverted tets after repair", &["repair", "inverted_after"]),
-        ("hexes", &["improve_hex", "final", "hexes"]),
-        (
-            "min scaled Jacobian",
-            &["improve_hex", "final", "min_scaled_jacobian"],
-        ),
-        (
-            "mean scaled Jacobian",
-            &["improve_hex", "final", "mean_scaled_jacobian"],
-        ),
-        (
-            "Hausdorff (relative)",
-            &["improve_hex", "final", "hausdorff_rel"],
-        ),
-        ("volume ratio", &["improve_hex", "final", "volume_ratio"]),
-        (
-            "closed manifold",
-            &["improve_hex", "final", "closed_manifold"],
-        ),
+        ("hexes", &["hex", "hexes"]),
+        ("min scaled Jacobian", &["hex", "min_scaled_jacobian"]),
+        ("mean scaled Jacobian", &["hex", "mean_scaled_jacobian"]),
+        ("Hausdorff (relative)", &["hex", "hausdorff_rel"]),
+        ("volume ratio", &["hex", "volume_ratio"]),
+        ("closed manifold", &["hex", "closed_manifold"]),
         (
             "boundary patches named",
             &["hex", "boundary_patches", "patches"],
@@ -146,7 +134,8 @@ mod tests {
 
     #[test]
     fn the_page_holds_pictures_figures_and_histograms() {
-        let report = serde_json::json!({"model": {"tets": 4200}, "improve_hex": {"final": {"min_scaled_jacobian": 0.8125}}});
+        let report =
+            serde_json::json!({"model": {"tets": 4200}, "hex": {"min_scaled_jacobian": 0.8125}});
         let cube = HexMesh::new(
             (0..8)
                 .map(|i| {

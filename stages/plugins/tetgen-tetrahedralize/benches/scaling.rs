@@ -177,8 +177,8 @@ fn child(model: &Path, target: usize) {
     println!(
         "result inverted_after_repair={} hexes={} min_sj={} labels_patches={}",
         r["repair"]["inverted_after"],
-        r["improve_hex"]["final"]["hexes"],
-        r["improve_hex"]["final"]["min_scaled_jacobian"],
+        r["hex"]["hexes"],
+        r["hex"]["min_scaled_jacobian"],
         r["alignment"]["patches"]
     );
 }
