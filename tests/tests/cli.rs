@@ -442,13 +442,14 @@ fn run_takes_the_hex_size_as_a_count_or_an_edge_length_and_reports_the_edges() {
     let bent = model("bent_tube.mesh").expect("bent_tube is in the repository");
     let coarse = TempDir::new("run-hexes");
     let (_, few) = run_model(&bent, &coarse, &["--hexes", "500"]);
-    let final_ = &few["improve_hex"]["final"];
-    let hexes = final_["hexes"].as_f64().unwrap();
+    // `hex` is the mesh as written, as the README says.
+    let written = &few["hex"];
+    let hexes = written["hexes"].as_f64().unwrap();
     // The count is a target through the polycube's volume, met within a
     // factor the rounding of each side to whole units allows.
     assert!((250.0..=1000.0).contains(&hexes), "500 asked, {hexes} made");
     assert_eq!(few["quantization"]["scale_from"], "hexes", "{few}");
-    let edges = &final_["edge_length"];
+    let edges = &written["edge_length"];
     let (min, mean) = (
         edges["min"].as_f64().unwrap(),
         edges["mean"].as_f64().unwrap(),
@@ -460,7 +461,7 @@ fn run_takes_the_hex_size_as_a_count_or_an_edge_length_and_reports_the_edges() {
     let half = format!("{}", mean / 2.0);
     let (_, many) = run_model(&bent, &fine, &["--size", &half]);
     assert_eq!(many["quantization"]["scale_from"], "edge_length", "{many}");
-    let ratio = many["improve_hex"]["final"]["hexes"].as_f64().unwrap() / hexes;
+    let ratio = many["hex"]["hexes"].as_f64().unwrap() / hexes;
     assert!(
         (4.0..=16.0).contains(&ratio),
         "half the edge gave {ratio} times the hexes"
