@@ -6,7 +6,9 @@
 //! figures beside ours.
 //!
 //! `cargo bench -p polycube-engine --bench quality -- [MODEL...]` (names like
-//! `sphere` or `cad/flange`; default: all).
+//! `sphere` or `cad/flange`; default: all). `QUALITY_PARAMS="stage.key=value ..."`
+//! sets stage parameters, e.g. `improve_hex.raise_rounds=0` for the mesh
+//! without the worst-hex ascent.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -105,12 +107,24 @@ fn run_model(
         Err(e) => return println!("{name:<16} {size:>8} | does not load: {e}"),
     };
     let quantize = hexes.map(|n| n.to_string());
-    let choose = |k: StageKind| Choice {
-        implementation: String::new(),
-        params: match (&quantize, k) {
+    // QUALITY_PARAMS="improve_hex.raise_rounds=0 ..." sets parameters of any stage.
+    let extra = std::env::var("QUALITY_PARAMS").unwrap_or_default();
+    let choose = |k: StageKind| {
+        let mut params = match (&quantize, k) {
             (Some(n), StageKind::Quantize) => Params::from_pairs([("hexes", n.as_str())]),
             _ => Params::default(),
-        },
+        };
+        for (key, value) in extra.split_whitespace().filter_map(|kv| kv.split_once('=')) {
+            if let Some((stage, name)) = key.split_once('.') {
+                if stage == k.name() {
+                    params.0.insert(name.to_string(), value.to_string());
+                }
+            }
+        }
+        Choice {
+            implementation: String::new(),
+            params,
+        }
     };
     let start = Instant::now();
     let run = polycube_engine::run_pipeline(
