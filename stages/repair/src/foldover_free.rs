@@ -29,6 +29,7 @@
 //! tet's volume relative to the average, and J = identity is the ideal.
 
 use nalgebra::Matrix3;
+use rayon::prelude::*;
 
 use polycube_mesh::{TetMesh, Vec3};
 use polycube_pipeline::{Chart, StageError};
@@ -259,13 +260,20 @@ impl FoldoverFreeEnergy {
     /// The smallest det J and the number of tets with det J <= 0, over the
     /// tets in the energy and the boundary facets' virtual tets.
     pub fn min_det(&self, x: &[Vec3]) -> (f64, usize) {
-        let mut min = f64::INFINITY;
-        let mut inverted = 0;
-        for &t in &self.active {
-            let d = self.jacobian(t, x).determinant();
-            min = min.min(d);
-            inverted += usize::from(!(d > 0.0));
-        }
+        // A minimum and a count do not depend on the order they are taken
+        // in, so the chunks' results combine exactly in any order.
+        let (tet_min, tet_inverted) = self
+            .active
+            .par_chunks(CHUNK)
+            .map(|chunk| {
+                chunk.iter().fold((f64::INFINITY, 0usize), |(m, n), &t| {
+                    let d = self.jacobian(t, x).determinant();
+                    (m.min(d), n + usize::from(!(d > 0.0)))
+                })
+            })
+            .reduce(|| (f64::INFINITY, 0), |a, b| (a.0.min(b.0), a.1 + b.1));
+        let mut min = tet_min;
+        let mut inverted = tet_inverted;
         for k in 0..self.facets.len() {
             let d = self.facets.jacobian(k, x).determinant();
             min = min.min(d);
@@ -277,10 +285,18 @@ impl FoldoverFreeEnergy {
     /// The energy at chart positions `x`.
     pub fn value(&self, x: &[Vec3], eps: f64) -> f64 {
         let facets = &self.facets;
+        let mut terms = vec![0.0; self.active.len()];
         self.active
-            .iter()
-            .map(|&t| self.weight[t] * tet_energy(&self.jacobian(t, x), eps, self.lambda).0)
-            .sum::<f64>()
+            .par_chunks(CHUNK)
+            .zip(terms.par_chunks_mut(CHUNK))
+            .for_each(|(tets, out)| {
+                for (&t, e) in tets.iter().zip(out) {
+                    *e = self.weight[t] * tet_energy(&self.jacobian(t, x), eps, self.lambda).0;
+                }
+            });
+        // Summed in tet order, as the serial loop did: the same value for
+        // every thread count.
+        terms.iter().sum::<f64>()
             + (0..facets.len())
                 .map(|k| facets.weight(k) * tet_energy(&facets.jacobian(k, x), eps, self.lambda).0)
                 .sum::<f64>()
@@ -289,20 +305,39 @@ impl FoldoverFreeEnergy {
     /// The energy at chart positions `x`, its gradient written to `gradient`
     /// (one entry per chart vertex).
     pub fn value_and_gradient(&self, x: &[Vec3], eps: f64, gradient: &mut [Vec3]) -> f64 {
+        self.value_and_gradient_with(x, eps, gradient, &mut EnergyScratch::default())
+    }
+
+    /// [`Self::value_and_gradient`] reusing `scratch` between calls (the
+    /// per-tet terms, 80 bytes a tet, are not allocated again).
+    ///
+    /// The per-tet terms, the costly part, are computed on all threads in
+    /// chunks of fixed length; the sums into the energy and into each
+    /// vertex's gradient then run on one thread in tet order, so the result
+    /// is the serial loop's bit for bit, whatever the number of threads.
+    pub fn value_and_gradient_with(
+        &self,
+        x: &[Vec3],
+        eps: f64,
+        gradient: &mut [Vec3],
+        scratch: &mut EnergyScratch,
+    ) -> f64 {
+        let terms = &mut scratch.terms;
+        terms.resize(self.active.len(), TetTerm::default());
+        self.active
+            .par_chunks(CHUNK)
+            .zip(terms.par_chunks_mut(CHUNK))
+            .for_each(|(tets, out)| {
+                for (&t, term) in tets.iter().zip(out) {
+                    *term = self.tet_term(t, x, eps);
+                }
+            });
         gradient.fill(Vec3::zeros());
         let mut total = 0.0;
-        for &t in &self.active {
+        for (&t, term) in self.active.iter().zip(terms.iter()) {
             let tet = &self.tets[t];
-            let j = self.jacobian(t, x);
-            let (e, g) = tet_energy(&j, eps, self.lambda);
-            total += self.weight[t] * e;
-            // J = X M^-1, so dE/dX = dE/dJ M^-T; column k moves vertex k + 1.
-            let gx = (g * self.weight[t]) * self.inverse_reference[t].transpose();
-            let (g1, g2, g3) = (
-                gx.column(0).into_owned(),
-                gx.column(1).into_owned(),
-                gx.column(2).into_owned(),
-            );
+            let [g1, g2, g3] = term.gradient;
+            total += term.energy;
             gradient[tet[1]] += g1;
             gradient[tet[2]] += g2;
             gradient[tet[3]] += g3;
@@ -316,6 +351,41 @@ impl FoldoverFreeEnergy {
         }
         total
     }
+
+    /// Tet `t`'s weighted energy and its gradient with respect to its
+    /// vertices 1, 2, 3 (vertex 0's is minus their sum).
+    #[inline]
+    fn tet_term(&self, t: usize, x: &[Vec3], eps: f64) -> TetTerm {
+        let (e, g) = tet_energy(&self.jacobian(t, x), eps, self.lambda);
+        // J = X M^-1, so dE/dX = dE/dJ M^-T; column k moves vertex k + 1.
+        let gx = (g * self.weight[t]) * self.inverse_reference[t].transpose();
+        TetTerm {
+            energy: self.weight[t] * e,
+            gradient: [
+                gx.column(0).into_owned(),
+                gx.column(1).into_owned(),
+                gx.column(2).into_owned(),
+            ],
+        }
+    }
+}
+
+/// Tets per parallel task: large enough that scheduling costs nothing
+/// against the tets' work, small enough that both cores share the load.
+/// Fixed, so the work is split the same way on every run.
+const CHUNK: usize = 2048;
+
+/// One tet's share of the energy and of its vertices' gradient.
+#[derive(Debug, Clone, Copy, Default)]
+struct TetTerm {
+    energy: f64,
+    gradient: [Vec3; 3],
+}
+
+/// Scratch space of [`FoldoverFreeEnergy::value_and_gradient_with`].
+#[derive(Debug, Clone, Default)]
+pub struct EnergyScratch {
+    terms: Vec<TetTerm>,
 }
 
 /// The first regularization parameter: large enough that the energy is
@@ -458,6 +528,7 @@ pub fn untangle(
     // Scratch buffers for the objective, reused by every evaluation.
     let (mut eval_canonical, mut eval_positions) = (Vec::new(), vec![Vec3::zeros(); chart_count]);
     let mut eval_gradient = vec![Vec3::zeros(); chart_count];
+    let mut eval_scratch = EnergyScratch::default();
     reduced.chart_positions(&x, &mut canonical, &mut positions);
     let (min_det, inverted) = energy.min_det(&positions);
     let mut eps = initial_epsilon(min_det);
@@ -485,7 +556,12 @@ pub fn untangle(
         }
         let objective = |v: &[f64], g: &mut [f64]| {
             reduced.chart_positions(v, &mut eval_canonical, &mut eval_positions);
-            let e = energy.value_and_gradient(&eval_positions, eps, &mut eval_gradient);
+            let e = energy.value_and_gradient_with(
+                &eval_positions,
+                eps,
+                &mut eval_gradient,
+                &mut eval_scratch,
+            );
             reduced.pull_back(&eval_gradient, &mut eval_canonical, g);
             e
         };
@@ -603,6 +679,77 @@ mod tests {
         let (e, g) = tet_energy(&Matrix3::identity(), EPS_MIN, 0.5);
         assert!((e - (0.5 * 3.0 + 0.5 * 2.0)).abs() < 1e-8, "{e}");
         assert!(g.amax() < 1e-8, "{g}");
+    }
+
+    /// The energy and gradient as one loop over the tets computes them.
+    fn serial_value_and_gradient(
+        energy: &FoldoverFreeEnergy,
+        x: &[Vec3],
+        eps: f64,
+        gradient: &mut [Vec3],
+    ) -> f64 {
+        gradient.fill(Vec3::zeros());
+        let mut total = 0.0;
+        for &t in &energy.active {
+            let tet = &energy.tets[t];
+            let (e, g) = tet_energy(&energy.jacobian(t, x), eps, energy.lambda);
+            total += energy.weight[t] * e;
+            let gx = (g * energy.weight[t]) * energy.inverse_reference[t].transpose();
+            let (g1, g2, g3) = (
+                gx.column(0).into_owned(),
+                gx.column(1).into_owned(),
+                gx.column(2).into_owned(),
+            );
+            gradient[tet[1]] += g1;
+            gradient[tet[2]] += g2;
+            gradient[tet[3]] += g3;
+            gradient[tet[0]] -= g1 + g2 + g3;
+        }
+        total
+    }
+
+    #[test]
+    fn the_parallel_energy_and_gradient_equal_the_serial_loop() {
+        // 6 * 12^3 = 10368 tets: several chunks, the last one short.
+        let mesh = polycube_testkit::kuhn_cube(12);
+        let chart = Chart {
+            tet_vertices: mesh.tets().to_vec(),
+            vertex_origin: (0..mesh.vertex_count()).collect(),
+        };
+        // A smooth stretch plus a deterministic shake that inverts some tets.
+        let x: Vec<Vec3> = mesh
+            .positions()
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let h = ((i as f64) * 12.9898).sin() * 43758.5453;
+                let shake = 0.08 * (h - h.floor() - 0.5);
+                Vec3::new(2.0 * p.x + shake, p.y + p.x * p.x, p.z - shake)
+            })
+            .collect();
+        let mut energy = FoldoverFreeEnergy::new(&mesh, &chart, &x, 0.3, Reference::Input).unwrap();
+        energy.exclude(&[3, 500, 4097]);
+        let (_, inverted) = energy.min_det(&x);
+        assert!(inverted > 0, "the test map inverts tets");
+        let serial_inverted = energy
+            .active
+            .iter()
+            .filter(|&&t| !(energy.jacobian(t, &x).determinant() > 0.0))
+            .count();
+        assert_eq!(inverted, serial_inverted);
+        let n = x.len();
+        let mut scratch = EnergyScratch::default();
+        for eps in [1e-1, 1e-3, EPS_MIN] {
+            let (mut serial, mut parallel) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n]);
+            let e_serial = serial_value_and_gradient(&energy, &x, eps, &mut serial);
+            let e_parallel = energy.value_and_gradient_with(&x, eps, &mut parallel, &mut scratch);
+            assert!((e_parallel - e_serial).abs() <= 1e-12 * e_serial.abs());
+            assert!((energy.value(&x, eps) - e_serial).abs() <= 1e-12 * e_serial.abs());
+            let scale = serial.iter().map(|g| g.norm()).fold(0.0, f64::max);
+            for (a, b) in serial.iter().zip(&parallel) {
+                assert!((a - b).norm() <= 1e-12 * scale, "{a} vs {b}");
+            }
+        }
     }
 
     #[test]
