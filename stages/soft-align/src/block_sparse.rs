@@ -3,6 +3,12 @@
 //! products, transposes and block Gauss-Seidel sweeps.
 
 use nalgebra::Matrix4;
+use rayon::prelude::*;
+
+/// Block rows per parallel task of a product: enough work (about 10
+/// microseconds) that scheduling costs little, fixed so the work splits the
+/// same way on every run.
+pub(crate) const ROW_CHUNK: usize = 1024;
 
 /// A 4x4 block, row-major.
 pub type Block = [f64; 16];
@@ -112,16 +118,24 @@ impl BlockMatrix {
         }
     }
 
-    /// `y = A x`.
+    /// `y = A x`, rows on all threads: each row is its own sum, so the
+    /// result is the same bit for bit whatever the number of threads.
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
-        for i in 0..self.rows() {
-            let mut acc = [0.0; 4];
-            for k in self.offsets[i]..self.offsets[i + 1] {
-                let j = self.indices[k];
-                block_mul_add(&self.blocks[k], &x[4 * j..4 * j + 4], &mut acc);
-            }
-            y[4 * i..4 * i + 4].copy_from_slice(&acc);
-        }
+        y[..4 * self.rows()]
+            .par_chunks_mut(4 * ROW_CHUNK)
+            .enumerate()
+            .for_each(|(chunk, y)| {
+                let first = chunk * ROW_CHUNK;
+                for (k, yi) in y.chunks_exact_mut(4).enumerate() {
+                    let i = first + k;
+                    let mut acc = [0.0; 4];
+                    for k in self.offsets[i]..self.offsets[i + 1] {
+                        let j = self.indices[k];
+                        block_mul_add(&self.blocks[k], &x[4 * j..4 * j + 4], &mut acc);
+                    }
+                    yi.copy_from_slice(&acc);
+                }
+            });
     }
 
     /// `y = A^T x`.
@@ -376,6 +390,43 @@ mod tests {
             })
             .collect();
         BlockMatrix::from_rows(cols, rows_v)
+    }
+
+    #[test]
+    fn the_parallel_product_equals_the_serial_row_loop() {
+        // Rows over several chunks, the last one short.
+        let rows = 3 * ROW_CHUNK + 17;
+        let mut s = 7u64;
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 33) as f64 / (1u64 << 31) as f64) - 0.5
+        };
+        let entries = (0..rows)
+            .map(|i| {
+                [i, (i * 7 + 3) % rows, (i * 31 + 11) % rows]
+                    .into_iter()
+                    .map(|j| {
+                        let mut b = [0.0; 16];
+                        b.iter_mut().for_each(|v| *v = next());
+                        (j, b)
+                    })
+                    .collect()
+            })
+            .collect();
+        let a = BlockMatrix::from_rows(rows, entries);
+        let x: Vec<f64> = (0..4 * rows).map(|_| next()).collect();
+        let mut y = vec![0.0; 4 * rows];
+        a.apply(&x, &mut y);
+        for i in 0..rows {
+            let mut acc = [0.0; 4];
+            for k in a.offsets[i]..a.offsets[i + 1] {
+                let j = a.indices[k];
+                block_mul_add(&a.blocks[k], &x[4 * j..4 * j + 4], &mut acc);
+            }
+            assert_eq!(acc, y[4 * i..4 * i + 4], "row {i}");
+        }
     }
 
     #[test]

@@ -3,7 +3,9 @@
 //! neighbour), a cache-friendly numbering of its tets, and its smoothed
 //! prolongation applied in factored form.
 
-use crate::block_sparse::{Block, BlockMatrix, block_mul, scaled_identity};
+use rayon::prelude::*;
+
+use crate::block_sparse::{Block, BlockMatrix, ROW_CHUNK, block_mul, scaled_identity};
 
 /// Jacobi damping of the prolongation smoother: `4 / (3 rho)` for the
 /// spectral radius `rho ~ 2` of a block-diagonally scaled Laplacian. A
@@ -33,9 +35,24 @@ impl FineMatrix {
         &self.neighbors[self.offsets[i]..self.offsets[i + 1]]
     }
 
-    /// `y = A x`.
+    /// `y = A x`, rows on all threads: each row is its own sum, so the
+    /// result is the same bit for bit whatever the number of threads.
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
-        for i in 0..self.rows() {
+        y[..4 * self.rows()]
+            .par_chunks_mut(4 * ROW_CHUNK)
+            .enumerate()
+            .for_each(|(chunk, y)| {
+                let first = chunk * ROW_CHUNK;
+                for (k, yi) in y.chunks_exact_mut(4).enumerate() {
+                    yi.copy_from_slice(&self.row_times(first + k, x));
+                }
+            });
+    }
+
+    /// Row `i` of `A x`.
+    #[inline]
+    fn row_times(&self, i: usize, x: &[f64]) -> [f64; 4] {
+        {
             let mut acc = [0.0; 4];
             for &j in self.neighbors(i) {
                 for c in 0..4 {
@@ -49,7 +66,7 @@ impl FineMatrix {
                     + d[4 * r + 2] * x[4 * i + 2]
                     + d[4 * r + 3] * x[4 * i + 3];
             }
-            y[4 * i..4 * i + 4].copy_from_slice(&acc);
+            acc
         }
     }
 
@@ -239,6 +256,49 @@ impl FineTransfer {
                 for q in 0..4 {
                     out[4 * g + q] += cj * u[q];
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_parallel_product_equals_the_serial_rows_and_the_block_matrix() {
+        // A ring of tets, each with four neighbours, over several chunks.
+        let n = 2 * ROW_CHUNK + 5;
+        let mut offsets = vec![0];
+        let mut neighbors = Vec::new();
+        for i in 0..n {
+            let mut row = vec![(i + 1) % n, (i + n - 1) % n, (i + 9) % n, (i + n - 9) % n];
+            row.sort_unstable();
+            neighbors.extend(row);
+            offsets.push(neighbors.len());
+        }
+        let diagonal = (0..n)
+            .map(|i| {
+                let mut b = scaled_identity(4.5);
+                b[1] = 0.01 * (i % 13) as f64;
+                b[4] = b[1];
+                b
+            })
+            .collect();
+        let fine = FineMatrix {
+            offsets,
+            neighbors,
+            diagonal,
+        };
+        let x: Vec<f64> = (0..4 * n).map(|k| ((k * 37) % 101) as f64 / 101.0 - 0.5).collect();
+        let mut y = vec![0.0; 4 * n];
+        fine.apply(&x, &mut y);
+        let mut z = vec![0.0; 4 * n];
+        fine.as_blocks().apply(&x, &mut z);
+        for i in 0..n {
+            assert_eq!(fine.row_times(i, &x), y[4 * i..4 * i + 4], "row {i}");
+            for c in 0..4 {
+                assert!((y[4 * i + c] - z[4 * i + c]).abs() <= 1e-12, "row {i}");
             }
         }
     }
