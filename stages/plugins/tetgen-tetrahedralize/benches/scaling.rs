@@ -181,6 +181,23 @@ fn child(model: &Path, target: usize) {
         r["improve_hex"]["final"]["min_scaled_jacobian"],
         r["alignment"]["patches"]
     );
+    // What the time per tet is made of, for the slopes: work counts of the
+    // two stages that grow fastest.
+    let l = &r["labeling"];
+    let q = &r["repair"];
+    println!(
+        "work rounding_steps={} field_solves={} field_iterations={} inner_iterations={} time_quaternion_s={} time_poisson_s={} time_setup_s={} repair_iterations={} repair_outer={} repair_evaluations={}",
+        l["iterations"],
+        l["field_solves"],
+        l["field_iterations"],
+        l["inner_iterations"],
+        l["time_quaternion_s"],
+        l["time_poisson_s"],
+        l["time_setup_s"],
+        q["iterations"],
+        q["outer_iterations"],
+        q["evaluations"]
+    );
 }
 
 fn measure(stage: &str, cpu0: f64, t0: Instant) -> Measure {
@@ -260,7 +277,10 @@ fn parse(text: &str) -> (usize, Vec<Measure>, Vec<String>) {
                 threads: t.parse().unwrap_or(f64::NAN),
                 peak_mib: m.parse().unwrap_or(f64::NAN),
             }),
-            _ if line.starts_with("failed ") || line.starts_with("result ") => {
+            _ if line.starts_with("failed ")
+                || line.starts_with("result ")
+                || line.starts_with("work ") =>
+            {
                 notes.push(format!("    {line}"))
             }
             _ => {}
