@@ -1,6 +1,8 @@
 //! The 24 rotations of the chiral cube group: the rotational part of every
 //! transition across a cut (Sec. 3.1, 7.3).
 
+use std::sync::OnceLock;
+
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
@@ -54,6 +56,29 @@ const fn all_rotations() -> [[u8; 3]; 24] {
 
 const ROTATIONS: [[u8; 3]; 24] = all_rotations();
 
+/// The group's multiplication and inverse tables, by index.
+struct GroupTables {
+    compose: [[u8; 24]; 24],
+    inverse: [u8; 24],
+}
+
+fn group_tables() -> &'static GroupTables {
+    static TABLES: OnceLock<GroupTables> = OnceLock::new();
+    TABLES.get_or_init(|| {
+        let mut t = GroupTables {
+            compose: [[0; 24]; 24],
+            inverse: [0; 24],
+        };
+        for a in CubeRotation::all() {
+            for b in CubeRotation::all() {
+                t.compose[a.index()][b.index()] = a.compose_by_matrices(b).0;
+            }
+            t.inverse[a.index()] = CubeRotation::nearest(&a.matrix().transpose()).0;
+        }
+        t
+    })
+}
+
 impl CubeRotation {
     /// The identity.
     pub const IDENTITY: CubeRotation = CubeRotation(0);
@@ -96,12 +121,19 @@ impl CubeRotation {
 
     /// `self` after `other`: (self * other) x = self(other(x)).
     pub fn compose(self, other: CubeRotation) -> CubeRotation {
-        Self::nearest(&(self.matrix() * other.matrix()))
+        // A table: the cut and transition walks compose per dual edge, and
+        // the search over 24 matrices showed in the profile (2.5% of a run).
+        CubeRotation(group_tables().compose[self.index()][other.index()])
     }
 
     /// The inverse rotation.
     pub fn inverse(self) -> CubeRotation {
-        Self::nearest(&self.matrix().transpose())
+        CubeRotation(group_tables().inverse[self.index()])
+    }
+
+    /// [`Self::compose`] by matrices, which the table is built from.
+    fn compose_by_matrices(self, other: CubeRotation) -> CubeRotation {
+        Self::nearest(&(self.matrix() * other.matrix()))
     }
 
     /// The cube rotation nearest to `m` in the Frobenius norm, i.e. with the
@@ -147,6 +179,16 @@ mod tests {
             for axis in Axis::ALL {
                 assert_eq!(a.apply(axis).vector(), a.matrix() * axis.vector());
             }
+        }
+    }
+
+    #[test]
+    fn the_tables_agree_with_the_matrices() {
+        for a in CubeRotation::all() {
+            for b in CubeRotation::all() {
+                assert_eq!(a.compose(b).matrix(), a.matrix() * b.matrix());
+            }
+            assert_eq!(a.inverse().matrix(), a.matrix().transpose());
         }
     }
 
