@@ -162,20 +162,38 @@ impl FacetElements {
     /// gradient: J = X M^-1 with the apex following the facet's centroid.
     #[inline]
     pub fn add_gradient(&self, k: usize, g: &Matrix3<f64>, gradient: &mut [Vec3]) {
+        let [a, b, c] = self.corners[k];
+        let [ga, gb, gc] = self.gradient_shares(k, g);
+        gradient[a] += ga;
+        gradient[b] += gb;
+        gradient[c] += gc;
+    }
+
+    /// The chart vertices of element `k`'s facet.
+    #[inline]
+    pub fn corners(&self, k: usize) -> [usize; 3] {
+        self.corners[k]
+    }
+
+    /// What [`Self::add_gradient`] adds to each of [`Self::corners`], for
+    /// callers that compute on several threads and add in a fixed order.
+    #[inline]
+    pub fn gradient_shares(&self, k: usize, g: &Matrix3<f64>) -> [Vec3; 3] {
         let gx = g * self.inverse_reference[k].transpose();
         let (g1, g2, g3) = (
             gx.column(0).into_owned(),
             gx.column(1).into_owned(),
             gx.column(2).into_owned(),
         );
-        let [a, b, c] = self.corners[k];
         // The apex is the centroid plus a fixed offset. (With the apex
         // straight over the centroid in map and reference alike, this share
         // only ever points along the pinned normal.)
         let apex_share = g3 / 3.0;
-        gradient[a] += apex_share - (g1 + g2 + g3);
-        gradient[b] += g1 + apex_share;
-        gradient[c] += g2 + apex_share;
+        [
+            apex_share - (g1 + g2 + g3),
+            g1 + apex_share,
+            g2 + apex_share,
+        ]
     }
 
     /// Boundary facets (of those with an element) folded over in their

@@ -272,14 +272,15 @@ impl FoldoverFreeEnergy {
                 })
             })
             .reduce(|| (f64::INFINITY, 0), |a, b| (a.0.min(b.0), a.1 + b.1));
-        let mut min = tet_min;
-        let mut inverted = tet_inverted;
-        for k in 0..self.facets.len() {
-            let d = self.facets.jacobian(k, x).determinant();
-            min = min.min(d);
-            inverted += usize::from(!(d > 0.0));
-        }
-        (min, inverted)
+        let (facet_min, facet_inverted) = (0..self.facets.len())
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|k| {
+                let d = self.facets.jacobian(k, x).determinant();
+                (d, usize::from(!(d > 0.0)))
+            })
+            .reduce(|| (f64::INFINITY, 0), |a, b| (a.0.min(b.0), a.1 + b.1));
+        (tet_min.min(facet_min), tet_inverted + facet_inverted)
     }
 
     /// The energy at chart positions `x`.
@@ -343,11 +344,29 @@ impl FoldoverFreeEnergy {
             gradient[tet[3]] += g3;
             gradient[tet[0]] -= g1 + g2 + g3;
         }
-        for k in 0..self.facets.len() {
-            let (e, g) = tet_energy(&self.facets.jacobian(k, x), eps, self.lambda);
-            let w = self.facets.weight(k);
-            total += w * e;
-            self.facets.add_gradient(k, &(g * w), gradient);
+        let facets = &self.facets;
+        let facet_terms = &mut scratch.facet_terms;
+        facet_terms.resize(facets.len(), TetTerm::default());
+        facet_terms
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(chunk, out)| {
+                for (i, term) in out.iter_mut().enumerate() {
+                    let k = chunk * CHUNK + i;
+                    let (e, g) = tet_energy(&facets.jacobian(k, x), eps, self.lambda);
+                    let w = facets.weight(k);
+                    *term = TetTerm {
+                        energy: w * e,
+                        gradient: facets.gradient_shares(k, &(g * w)),
+                    };
+                }
+            });
+        for (k, term) in facet_terms.iter().enumerate() {
+            let [a, b, c] = facets.corners(k);
+            total += term.energy;
+            gradient[a] += term.gradient[0];
+            gradient[b] += term.gradient[1];
+            gradient[c] += term.gradient[2];
         }
         total
     }
@@ -375,7 +394,7 @@ impl FoldoverFreeEnergy {
 /// Fixed, so the work is split the same way on every run.
 const CHUNK: usize = 2048;
 
-/// One tet's share of the energy and of its vertices' gradient.
+/// One tet's share of the energy and of three of its vertices' gradient.
 #[derive(Debug, Clone, Copy, Default)]
 struct TetTerm {
     energy: f64,
@@ -386,6 +405,9 @@ struct TetTerm {
 #[derive(Debug, Clone, Default)]
 pub struct EnergyScratch {
     terms: Vec<TetTerm>,
+    /// The boundary facets' virtual tets: energy and the gradient of their
+    /// three corners.
+    facet_terms: Vec<TetTerm>,
 }
 
 /// The first regularization parameter: large enough that the energy is

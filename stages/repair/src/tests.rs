@@ -536,6 +536,16 @@ fn the_boundary_facet_energy_gradient_matches_finite_differences() {
     let mut cg = vec![Vec3::zeros(); n];
     let e = energy.value_and_gradient(&reduced.map(&x), eps, &mut cg);
     assert!((e - value(&x)).abs() <= 1e-12 * e.abs());
+    // The facets' terms, computed on all threads, against one loop.
+    let (fm, positions) = (energy.boundary_facets(), reduced.map(&x));
+    let (mut serial, mut serial_e) = (vec![Vec3::zeros(); n], 0.0);
+    for k in 0..fm.len() {
+        let (ek, gk) = crate::foldover_free::tet_energy(&fm.jacobian(k, &positions), eps, 0.3);
+        serial_e += fm.weight(k) * ek;
+        fm.add_gradient(k, &(gk * fm.weight(k)), &mut serial);
+    }
+    assert!((serial_e - e).abs() <= 1e-12 * e.abs());
+    assert!(serial.iter().zip(&cg).all(|(a, b)| (a - b).norm() <= 1e-12 * (1.0 + a.norm())));
     let mut g = vec![0.0; x.len()];
     reduced.pull_back(&cg, &mut Vec::new(), &mut g);
     let on_boundary = &m.conn().vertex_on_boundary;
