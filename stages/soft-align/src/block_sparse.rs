@@ -10,6 +10,30 @@ use rayon::prelude::*;
 /// same way on every run.
 pub(crate) const ROW_CHUNK: usize = 1024;
 
+/// Below this many rows a product stays on the calling thread: handing work
+/// to the pool costs a wake-up, and on a busy machine a wait for a core,
+/// which the coarse levels' small products (called every cycle) would pay
+/// more often than they gain.
+const PARALLEL_ROWS: usize = 4 * ROW_CHUNK;
+
+/// Writes `row(i)` into rows `i` of `y` (4 entries each) for `i < rows`,
+/// on all threads in chunks of [`ROW_CHUNK`] rows once there are many.
+pub(crate) fn rows_in_chunks(y: &mut [f64], rows: usize, row: impl Fn(usize) -> [f64; 4] + Sync) {
+    let fill = |first: usize, y: &mut [f64]| {
+        for (k, yi) in y.chunks_exact_mut(4).enumerate() {
+            yi.copy_from_slice(&row(first + k));
+        }
+    };
+    if rows < PARALLEL_ROWS {
+        fill(0, &mut y[..4 * rows]);
+    } else {
+        y[..4 * rows]
+            .par_chunks_mut(4 * ROW_CHUNK)
+            .enumerate()
+            .for_each(|(chunk, y)| fill(chunk * ROW_CHUNK, y));
+    }
+}
+
 /// A 4x4 block, row-major.
 pub type Block = [f64; 16];
 
@@ -121,21 +145,14 @@ impl BlockMatrix {
     /// `y = A x`, rows on all threads: each row is its own sum, so the
     /// result is the same bit for bit whatever the number of threads.
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
-        y[..4 * self.rows()]
-            .par_chunks_mut(4 * ROW_CHUNK)
-            .enumerate()
-            .for_each(|(chunk, y)| {
-                let first = chunk * ROW_CHUNK;
-                for (k, yi) in y.chunks_exact_mut(4).enumerate() {
-                    let i = first + k;
-                    let mut acc = [0.0; 4];
-                    for k in self.offsets[i]..self.offsets[i + 1] {
-                        let j = self.indices[k];
-                        block_mul_add(&self.blocks[k], &x[4 * j..4 * j + 4], &mut acc);
-                    }
-                    yi.copy_from_slice(&acc);
-                }
-            });
+        rows_in_chunks(y, self.rows(), |i| {
+            let mut acc = [0.0; 4];
+            for k in self.offsets[i]..self.offsets[i + 1] {
+                let j = self.indices[k];
+                block_mul_add(&self.blocks[k], &x[4 * j..4 * j + 4], &mut acc);
+            }
+            acc
+        });
     }
 
     /// `y = A^T x`.
@@ -395,7 +412,7 @@ mod tests {
     #[test]
     fn the_parallel_product_equals_the_serial_row_loop() {
         // Rows over several chunks, the last one short.
-        let rows = 3 * ROW_CHUNK + 17;
+        let rows = PARALLEL_ROWS + 3 * ROW_CHUNK + 17;
         let mut s = 7u64;
         let mut next = || {
             s = s

@@ -3,9 +3,7 @@
 //! neighbour), a cache-friendly numbering of its tets, and its smoothed
 //! prolongation applied in factored form.
 
-use rayon::prelude::*;
-
-use crate::block_sparse::{Block, BlockMatrix, ROW_CHUNK, block_mul, scaled_identity};
+use crate::block_sparse::{Block, BlockMatrix, block_mul, rows_in_chunks, scaled_identity};
 
 /// Jacobi damping of the prolongation smoother: `4 / (3 rho)` for the
 /// spectral radius `rho ~ 2` of a block-diagonally scaled Laplacian. A
@@ -38,15 +36,7 @@ impl FineMatrix {
     /// `y = A x`, rows on all threads: each row is its own sum, so the
     /// result is the same bit for bit whatever the number of threads.
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
-        y[..4 * self.rows()]
-            .par_chunks_mut(4 * ROW_CHUNK)
-            .enumerate()
-            .for_each(|(chunk, y)| {
-                let first = chunk * ROW_CHUNK;
-                for (k, yi) in y.chunks_exact_mut(4).enumerate() {
-                    yi.copy_from_slice(&self.row_times(first + k, x));
-                }
-            });
+        rows_in_chunks(y, self.rows(), |i| self.row_times(i, x));
     }
 
     /// Row `i` of `A x`.
@@ -268,7 +258,7 @@ mod tests {
     #[test]
     fn the_parallel_product_equals_the_serial_rows_and_the_block_matrix() {
         // A ring of tets, each with four neighbours, over several chunks.
-        let n = 2 * ROW_CHUNK + 5;
+        let n = 6 * crate::block_sparse::ROW_CHUNK + 5;
         let mut offsets = vec![0];
         let mut neighbors = Vec::new();
         for i in 0..n {
