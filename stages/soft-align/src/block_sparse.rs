@@ -3,34 +3,16 @@
 //! products, transposes and block Gauss-Seidel sweeps.
 
 use nalgebra::Matrix4;
-use rayon::prelude::*;
-
-/// Block rows per parallel task of a product: enough work (about 10
-/// microseconds) that scheduling costs little, fixed so the work splits the
-/// same way on every run.
-pub(crate) const ROW_CHUNK: usize = 1024;
-
-/// Below this many rows a product stays on the calling thread: handing work
-/// to the pool costs a wake-up, and on a busy machine a wait for a core,
-/// which the coarse levels' small products (called every cycle) would pay
-/// more often than they gain.
-const PARALLEL_ROWS: usize = 4 * ROW_CHUNK;
-
-/// Writes `row(i)` into rows `i` of `y` (4 entries each) for `i < rows`,
-/// on all threads in chunks of [`ROW_CHUNK`] rows once there are many.
-pub(crate) fn rows_in_chunks(y: &mut [f64], rows: usize, row: impl Fn(usize) -> [f64; 4] + Sync) {
-    let fill = |first: usize, y: &mut [f64]| {
-        for (k, yi) in y.chunks_exact_mut(4).enumerate() {
-            yi.copy_from_slice(&row(first + k));
-        }
-    };
-    if rows < PARALLEL_ROWS {
-        fill(0, &mut y[..4 * rows]);
-    } else {
-        y[..4 * rows]
-            .par_chunks_mut(4 * ROW_CHUNK)
-            .enumerate()
-            .for_each(|(chunk, y)| fill(chunk * ROW_CHUNK, y));
+/// Writes `row(i)` into rows `i` of `y` (4 entries each) for `i < rows`.
+///
+/// On the calling thread: the products were tried row-parallel (rayon,
+/// fixed chunks of 1024 rows, bit-identical), and stage I did not get
+/// faster on this 2-core machine (rocker-50k, `RAYON_NUM_THREADS=1` against
+/// 2 alternately: 9.3 / 8.2 s against 9.3 / 10.0 s), since each
+/// multigrid cycle's products are too short to pay for waking the pool.
+pub(crate) fn rows_in_chunks(y: &mut [f64], rows: usize, row: impl Fn(usize) -> [f64; 4]) {
+    for (i, yi) in y[..4 * rows].chunks_exact_mut(4).enumerate() {
+        yi.copy_from_slice(&row(i));
     }
 }
 
@@ -410,9 +392,8 @@ mod tests {
     }
 
     #[test]
-    fn the_parallel_product_equals_the_serial_row_loop() {
-        // Rows over several chunks, the last one short.
-        let rows = PARALLEL_ROWS + 3 * ROW_CHUNK + 17;
+    fn the_product_equals_the_row_loop() {
+        let rows = 7185;
         let mut s = 7u64;
         let mut next = || {
             s = s

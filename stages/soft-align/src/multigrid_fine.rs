@@ -256,9 +256,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_parallel_product_equals_the_serial_rows_and_the_block_matrix() {
-        // A ring of tets, each with four neighbours, over several chunks.
-        let n = 6 * crate::block_sparse::ROW_CHUNK + 5;
+    fn the_product_equals_the_rows_and_the_block_matrix() {
+        // A ring of tets, each with four neighbours.
+        let n = 6149;
         let mut offsets = vec![0];
         let mut neighbors = Vec::new();
         for i in 0..n {
