@@ -604,18 +604,7 @@ fn newton_direction(hess: &Matrix3, g: &Vec3) -> Option<Vec3> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::surface::Surface;
-    use crate::test_meshes::grid;
-
-    fn no_cancel() -> Result<(), StageError> {
-        Ok(())
-    }
-
-    fn min_sj(hex: &HexMesh) -> f64 {
-        (0..hex.hexes.len())
-            .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
-            .fold(f64::INFINITY, f64::min)
-    }
+    use crate::test_meshes::{grid, min_sj, no_cancel, surface_of};
 
     #[test]
     fn an_inverted_interior_vertex_is_untangled_and_the_boundary_stays_put() {
@@ -639,12 +628,7 @@ mod tests {
     #[test]
     fn a_boundary_vertex_pushed_over_its_neighbour_slides_back_on_the_surface() {
         let mut hex = grid([4, 4, 2], 1.0);
-        let quads = hex_boundary(&hex).quads;
-        let triangles: Vec<[usize; 3]> = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
-        let surface = Surface::from_indexed(&hex.positions, &triangles, 35.0);
+        let surface = surface_of(&hex);
         // Vertex (2, 2, 2) of the top face, moved within the face past (3, 2, 2):
         // the two hexes below it turn inside out and two others go flat.
         let v = 2 + 5 * (2 + 5 * 2);
@@ -679,12 +663,7 @@ mod tests {
                 hex.positions[v] = Vec3::new(4.0, 0.0, p.z);
             }
         }
-        let quads = hex_boundary(&hex).quads;
-        let triangles: Vec<[usize; 3]> = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
-        let surface = Surface::from_indexed(&hex.positions, &triangles, 35.0);
+        let surface = surface_of(&hex);
         let before = hex.positions.clone();
         assert!(min_sj(&hex) <= 0.0, "{}", min_sj(&hex));
         smooth(

@@ -1,6 +1,33 @@
-//! Small hand-made hex meshes for the unit tests.
+//! Small hand-made hex meshes for the unit tests, and what the tests ask of them.
 
+use polycube_hexex::hex_boundary;
+use polycube_mesh::quality::hex_scaled_jacobian;
 use polycube_mesh::{HexMesh, Vec3};
+use polycube_pipeline::StageError;
+
+use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface};
+
+/// A cancellation check that never cancels.
+pub fn no_cancel() -> Result<(), StageError> {
+    Ok(())
+}
+
+/// The smallest scaled Jacobian of `hex`.
+pub fn min_sj(hex: &HexMesh) -> f64 {
+    (0..hex.hexes.len())
+        .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The boundary of `hex` as an input surface (two triangles per quad).
+pub fn surface_of(hex: &HexMesh) -> Surface {
+    let triangles: Vec<[usize; 3]> = hex_boundary(hex)
+        .quads
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .collect();
+    Surface::from_indexed(&hex.positions, &triangles, DEFAULT_FEATURE_ANGLE)
+}
 
 /// A block of `dims` unit cubes scaled by `spacing`, positively oriented.
 pub fn grid(dims: [usize; 3], spacing: f64) -> HexMesh {

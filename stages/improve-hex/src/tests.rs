@@ -3,24 +3,12 @@
 //! of the boundary.
 
 use polycube_hexex::hex_boundary;
-use polycube_mesh::quality::hex_scaled_jacobian;
 use polycube_mesh::{HexMesh, Vec3};
-use polycube_pipeline::StageError;
 
 use crate::padding::{DEFAULT_DEPTH, pad};
 use crate::smoothing::{SmoothOptions, smooth};
-use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
-use crate::test_meshes::grid;
-
-fn no_cancel() -> Result<(), StageError> {
-    Ok(())
-}
-
-fn min_sj(hex: &HexMesh) -> f64 {
-    (0..hex.hexes.len())
-        .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
-        .fold(f64::INFINITY, f64::min)
-}
+use crate::surface::SurfaceQuery;
+use crate::test_meshes::{grid, min_sj, no_cancel, surface_of};
 
 /// A 3 x 3 x 2 block whose edge x = y = 3 is pushed in at mid-height onto
 /// the line through (3, 2) and (2, 3): the two corner hexes there have their
@@ -31,15 +19,6 @@ fn dented_block() -> HexMesh {
     let v = 3 + 4 * (3 + 4);
     hex.positions[v] = Vec3::new(2.5, 2.5, 1.0);
     hex
-}
-
-fn surface_of(hex: &HexMesh) -> Surface {
-    let triangles: Vec<[usize; 3]> = hex_boundary(hex)
-        .quads
-        .iter()
-        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-        .collect();
-    Surface::from_indexed(&hex.positions, &triangles, DEFAULT_FEATURE_ANGLE)
 }
 
 #[test]

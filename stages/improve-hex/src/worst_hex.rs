@@ -464,26 +464,7 @@ fn soft_min(values: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_meshes::grid;
-
-    fn no_cancel() -> Result<(), StageError> {
-        Ok(())
-    }
-
-    fn min_sj(hex: &HexMesh) -> f64 {
-        (0..hex.hexes.len())
-            .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
-            .fold(f64::INFINITY, f64::min)
-    }
-
-    fn surface_of(hex: &HexMesh) -> Surface {
-        let quads = hex_boundary(hex).quads;
-        let triangles: Vec<[usize; 3]> = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
-        Surface::from_indexed(&hex.positions, &triangles, 35.0)
-    }
+    use crate::test_meshes::{grid, min_sj, no_cancel, surface_of};
 
     #[test]
     fn the_soft_minimum_is_below_the_minimum_and_close_to_it() {

@@ -38,6 +38,22 @@ fn run(
     )
 }
 
+/// The sphere, run through every stage before improve_hex (`None` without
+/// the shared models).
+fn extracted_sphere() -> Option<(Arc<polycube_mesh::PreparedMesh>, PipelineState)> {
+    let path = model("sphere")?;
+    let raw = polycube_mesh::io::read_path(&path).unwrap();
+    let mesh = Arc::new(polycube_mesh::PreparedMesh::prepare(&raw).unwrap());
+    let mut state = PipelineState::new(mesh.clone());
+    for kind in StageKind::ALL
+        .into_iter()
+        .filter(|k| *k < StageKind::ImproveHex)
+    {
+        state = run(kind, &state, &Params::default()).unwrap();
+    }
+    Some((mesh, state))
+}
+
 fn f(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
 }
@@ -75,16 +91,9 @@ fn assert_hex_describes_the_final_mesh(improved: &PipelineState, input: &polycub
 
 #[test]
 fn the_sphere_ends_all_positive_with_its_boundary_on_the_input() {
-    let Some(path) = model("sphere") else { return };
-    let raw = polycube_mesh::io::read_path(&path).unwrap();
-    let mesh = Arc::new(polycube_mesh::PreparedMesh::prepare(&raw).unwrap());
-    let mut state = PipelineState::new(mesh.clone());
-    for kind in StageKind::ALL
-        .into_iter()
-        .filter(|k| *k < StageKind::ImproveHex)
-    {
-        state = run(kind, &state, &Params::default()).unwrap();
-    }
+    let Some((mesh, state)) = extracted_sphere() else {
+        return;
+    };
     let extracted = state.hex.clone().unwrap();
     let extraction = state.report["extraction"].clone();
     assert_eq!(
@@ -179,16 +188,9 @@ fn the_sphere_ends_all_positive_with_its_boundary_on_the_input() {
 
 #[test]
 fn the_worst_hex_ascent_lifts_the_spheres_minimum_and_keeps_the_boundary_on_the_input() {
-    let Some(path) = model("sphere") else { return };
-    let raw = polycube_mesh::io::read_path(&path).unwrap();
-    let mesh = Arc::new(polycube_mesh::PreparedMesh::prepare(&raw).unwrap());
-    let mut state = PipelineState::new(mesh.clone());
-    for kind in StageKind::ALL
-        .into_iter()
-        .filter(|k| *k < StageKind::ImproveHex)
-    {
-        state = run(kind, &state, &Params::default()).unwrap();
-    }
+    let Some((mesh, state)) = extracted_sphere() else {
+        return;
+    };
     let without = run(
         StageKind::ImproveHex,
         &state,
