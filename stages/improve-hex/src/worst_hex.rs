@@ -109,9 +109,13 @@ pub struct Ascent {
 enum Freedom {
     Free,
     /// On the surface, at least this far from any crease.
-    Surface { crease_guard: f64 },
+    Surface {
+        crease_guard: f64,
+    },
     /// Along the creases, at least this far from any corner.
-    Crease { corner_guard: f64 },
+    Crease {
+        corner_guard: f64,
+    },
     Fixed,
 }
 
@@ -340,14 +344,7 @@ impl Mover<'_, '_> {
     /// The projection of `y` to where the vertex may be, or `None` where
     /// it may not go (another sheet of the surface, too near a crease or a
     /// corner, off the crease it follows).
-    fn admit(
-        &self,
-        x: &Vec3,
-        y: Vec3,
-        dir: &Vec3,
-        reach: f64,
-        hints: &mut Hints,
-    ) -> Option<Vec3> {
+    fn admit(&self, x: &Vec3, y: Vec3, dir: &Vec3, reach: f64, hints: &mut Hints) -> Option<Vec3> {
         let step = (y - x).norm();
         let within = |p: Vec3| ((p - self.start).norm() <= reach).then_some(p);
         match self.freedom {
@@ -516,10 +513,17 @@ mod tests {
         let a = raise_minimum(&mut hex, Some(&surface), &options, &no_cancel).unwrap();
         assert!(before < 0.9, "{before}");
         assert!(min_sj(&hex) >= 0.99, "{before} -> {} ({a:?})", min_sj(&hex));
-        assert!((hex.positions[v].x - 1.0).abs() < 0.1, "{:?}", hex.positions[v]);
+        assert!(
+            (hex.positions[v].x - 1.0).abs() < 0.1,
+            "{:?}",
+            hex.positions[v]
+        );
         assert!(a.crease_vertices >= 1, "{a:?}");
         let p = hex.positions[v];
-        assert!(p.y.abs() < 1e-12 && (p.z - 1.0).abs() < 1e-12, "stays on the crease: {p:?}");
+        assert!(
+            p.y.abs() < 1e-12 && (p.z - 1.0).abs() < 1e-12,
+            "stays on the crease: {p:?}"
+        );
         for (u, b) in [0, 2, 3, 5, 6, 8, 9, 11].iter().zip(corners_before) {
             assert_eq!(hex.positions[*u], b, "corner {u} stays");
         }
@@ -531,7 +535,9 @@ mod tests {
         let mut hex = grid([4, 4, 4], 1.0);
         let mut state = 12345u64;
         let mut next = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
         };
         for z in 1..4 {

@@ -545,7 +545,12 @@ fn the_boundary_facet_energy_gradient_matches_finite_differences() {
         fm.add_gradient(k, &(gk * fm.weight(k)), &mut serial);
     }
     assert!((serial_e - e).abs() <= 1e-12 * e.abs());
-    assert!(serial.iter().zip(&cg).all(|(a, b)| (a - b).norm() <= 1e-12 * (1.0 + a.norm())));
+    assert!(
+        serial
+            .iter()
+            .zip(&cg)
+            .all(|(a, b)| (a - b).norm() <= 1e-12 * (1.0 + a.norm()))
+    );
     let mut g = vec![0.0; x.len()];
     reduced.pull_back(&cg, &mut Vec::new(), &mut g);
     let on_boundary = &m.conn().vertex_on_boundary;

@@ -280,7 +280,9 @@ mod tests {
             neighbors,
             diagonal,
         };
-        let x: Vec<f64> = (0..4 * n).map(|k| ((k * 37) % 101) as f64 / 101.0 - 0.5).collect();
+        let x: Vec<f64> = (0..4 * n)
+            .map(|k| ((k * 37) % 101) as f64 / 101.0 - 0.5)
+            .collect();
         let mut y = vec![0.0; 4 * n];
         fine.apply(&x, &mut y);
         let mut z = vec![0.0; 4 * n];
