@@ -256,9 +256,9 @@ fn hold_released(
     freedom: &mut [Option<Freedom>],
     hints: &mut Hints,
 ) {
-    for v in 0..hex.positions.len() {
+    for v in (0..hex.positions.len()).filter(|&v| boundary[v]) {
         let h = local_length(hex, adjacency.of(v), v);
-        if boundary[v] && query.distance(&hex.positions[v], &mut hints.surface) > ON_CREASE * h {
+        if query.distance(&hex.positions[v], &mut hints.surface) > ON_CREASE * h {
             for &(hh, _) in adjacency.of(v) {
                 for &u in &hex.hexes[hh] {
                     if boundary[u] {
@@ -344,19 +344,19 @@ impl Mover<'_, '_> {
     /// The projection of `y` to where the vertex may be, or `None` where
     /// it may not go (another sheet of the surface, too near a crease or a
     /// corner, off the crease it follows).
-    fn admit(&self, x: &Vec3, y: Vec3, dir: &Vec3, reach: f64, hints: &mut Hints) -> Option<Vec3> {
+    fn admit(&self, x: &Vec3, y: Vec3, line: &Line, hints: &mut Hints) -> Option<Vec3> {
+        let Line { dir, normal, reach } = line;
         let step = (y - x).norm();
-        let within = |p: Vec3| ((p - self.start).norm() <= reach).then_some(p);
+        let within = |p: Vec3| ((p - self.start).norm() <= *reach).then_some(p);
         match self.freedom {
             Freedom::Free => Some(y),
             Freedom::Fixed => None,
             Freedom::Surface { crease_guard } => {
                 let q = self.query?;
                 let mut hint = hints.surface;
-                let (_, n0) = q.project(x, &mut hint);
                 let (p, n) = q.project(&y, &mut hint);
                 // Across a thin wall the other side is near too, facing away.
-                let jumped = (p - x).norm() > 2.0 * step || n.dot(&n0) < SAME_SHEET;
+                let jumped = (p - x).norm() > 2.0 * step || n.dot(normal) < SAME_DIRECTION;
                 if jumped || q.crease_distance(&p, &mut hints.crease) < crease_guard {
                     return None;
                 }
@@ -368,7 +368,7 @@ impl Mover<'_, '_> {
                 let (p, along) = q.project_to_crease(&y, &mut hints.crease)?;
                 let jumped = (p - x).norm() > 2.0 * step;
                 // Still the same crease: its direction as the one stepped along.
-                let same = along.dot(dir).abs() > DEFAULT_SAME_CREASE;
+                let same = along.dot(dir).abs() > SAME_DIRECTION;
                 if jumped || !same || q.corner_distance(&p, &mut hints.corner) < corner_guard {
                     return None;
                 }
@@ -377,8 +377,9 @@ impl Mover<'_, '_> {
         }
     }
 
-    /// The allowed direction of steepest ascent of the soft minimum at `x`.
-    fn direction(&self, x: &Vec3, h: f64, hints: &mut Hints) -> Option<Vec3> {
+    /// The allowed direction of steepest ascent of the soft minimum at `x`,
+    /// with the surface normal there (zero off the surface).
+    fn direction(&self, x: &Vec3, h: f64, hints: &mut Hints) -> Option<(Vec3, Vec3)> {
         let delta = 1e-5 * h;
         let mut g = Vec3::zeros();
         for j in 0..3 {
@@ -387,12 +388,13 @@ impl Mover<'_, '_> {
             b[j] -= delta;
             g[j] = (self.soft_min(&a) - self.soft_min(&b)) / (2.0 * delta);
         }
+        let mut normal = Vec3::zeros();
         let g = match self.freedom {
             Freedom::Free => g,
             Freedom::Fixed => return None,
             Freedom::Surface { .. } => {
-                let (_, n) = self.query?.project(x, &mut hints.surface);
-                g - n * n.dot(&g)
+                normal = self.query?.project(x, &mut hints.surface).1;
+                g - normal * normal.dot(&g)
             }
             Freedom::Crease { .. } => {
                 let (_, t) = self.query?.project_to_crease(x, &mut hints.crease)?;
@@ -400,7 +402,7 @@ impl Mover<'_, '_> {
             }
         };
         let len = g.norm();
-        (len.is_finite() && len > 0.0).then(|| g / len)
+        (len.is_finite() && len > 0.0).then(|| (g / len, normal))
     }
 
     /// The first position along the ascent direction, halving from 0.3
@@ -416,10 +418,15 @@ impl Mover<'_, '_> {
         let old: Vec<f64> = self.around.iter().map(|&(hh, _)| sj[hh]).collect();
         let old_min = old.iter().copied().fold(f64::INFINITY, f64::min);
         let old_soft = soft_min(&old);
-        let dir = self.direction(&x, h, hints)?;
+        let (dir, normal) = self.direction(&x, h, hints)?;
+        let line = Line {
+            dir,
+            normal,
+            reach: BOUNDARY_REACH * h,
+        };
         let mut t = 0.3 * h;
         for _ in 0..HALVINGS {
-            if let Some(y) = self.admit(&x, x + dir * t, &dir, BOUNDARY_REACH * h, hints) {
+            if let Some(y) = self.admit(&x, x + dir * t, &line, hints) {
                 let new = self.jacobians(&y);
                 let new_min = new.iter().copied().fold(f64::INFINITY, f64::min);
                 let kept = new
@@ -439,14 +446,21 @@ impl Mover<'_, '_> {
     }
 }
 
-/// Cosine above which a projected crease segment counts as the crease
-/// stepped along (the default feature angle's, 35 degrees).
-const DEFAULT_SAME_CREASE: f64 = 0.819;
+/// The line search of one vertex: its unit direction, the surface normal
+/// where it starts (zero off the surface), and how far from where the
+/// ascent found it the vertex may end.
+struct Line {
+    dir: Vec3,
+    normal: Vec3,
+    reach: f64,
+}
 
-/// Cosine above which two surface normals count as the same sheet: a
-/// vertex at least [`CREASE_GAP`] from any crease sees no turn sharper
-/// than the feature angle within one step.
-const SAME_SHEET: f64 = 0.819;
+/// Cosine (of the default feature angle, 35 degrees) above which two
+/// directions count as the same: a projected crease segment as the crease
+/// stepped along, and two surface normals as one sheet (a vertex at least
+/// [`CREASE_GAP`] from any crease sees no sharper turn within one step;
+/// across a thin wall the normal faces the other way).
+const SAME_DIRECTION: f64 = 0.819;
 
 /// A smooth lower bound of the minimum: min - ln(sum exp(-k (s - min))) / k.
 fn soft_min(values: &[f64]) -> f64 {
