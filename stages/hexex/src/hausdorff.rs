@@ -146,11 +146,29 @@ impl<'a> TriangleBvh<'a> {
     /// are none); `hint`, a triangle likely near (the previous answer), is
     /// tried first and updated to the nearest triangle.
     pub fn distance(&self, p: &Vec3, hint: &mut usize) -> f64 {
+        self.nearest_until(p, -1.0, hint)
+    }
+
+    /// The distance from `p` to the nearest triangle when it is more than
+    /// `bound`; otherwise some distance no more than `bound` (the search
+    /// stops at the first triangle that close). A running maximum over
+    /// sample points only needs this, and the hint triangle usually settles
+    /// it without visiting the tree.
+    pub fn distance_if_beyond(&self, p: &Vec3, bound: f64, hint: &mut usize) -> f64 {
+        self.nearest_until(p, bound.max(0.0).powi(2), hint)
+    }
+
+    /// Nearest-triangle search that returns as soon as a triangle within
+    /// `stop2` (a squared distance; negative: never) is found.
+    fn nearest_until(&self, p: &Vec3, stop2: f64, hint: &mut usize) -> f64 {
         if self.triangles.is_empty() {
             return f64::INFINITY;
         }
         let mut best_t = (*hint).min(self.triangles.len() - 1);
         let mut best2 = (closest_point_on_triangle(p, &self.triangles[best_t]) - p).norm_squared();
+        if best2 <= stop2 {
+            return best2.sqrt();
+        }
         // A fixed stack, not a Vec: this runs once per sample point and per
         // sliding step, and the allocation showed in the profile. Median
         // splits keep the depth at most 32 for u32 indices, and the stack
@@ -171,6 +189,10 @@ impl<'a> TriangleBvh<'a> {
                     if d2 < best2 {
                         best2 = d2;
                         best_t = t as usize;
+                        if best2 <= stop2 {
+                            *hint = best_t;
+                            return best2.sqrt();
+                        }
                     }
                 }
                 continue;
@@ -247,7 +269,7 @@ pub fn hausdorff(a: &[Triangle], b: &[Triangle], spacing: f64) -> Hausdorff {
             sample_triangle(t, spacing, &mut samples);
             count += samples.len();
             for p in &samples {
-                worst = worst.max(bvh.distance(p, &mut hint));
+                worst = worst.max(bvh.distance_if_beyond(p, worst, &mut hint));
             }
         }
         (worst, count)
@@ -314,6 +336,14 @@ mod tests {
                 .map(|t| (closest_point_on_triangle(&p, t) - p).norm())
                 .fold(f64::INFINITY, f64::min);
             assert!((bvh.distance(&p, &mut hint) - brute).abs() < 1e-12, "{p:?}");
+            for bound in [0.0, 0.5 * brute, brute - 1e-9, brute, 2.0 * brute] {
+                let d = bvh.distance_if_beyond(&p, bound, &mut hint);
+                if brute > bound {
+                    assert!((d - brute).abs() < 1e-12, "{p:?} {bound}");
+                } else {
+                    assert!(d <= bound + 1e-12 && d >= brute - 1e-12, "{p:?} {bound}");
+                }
+            }
         }
         let far = Vec3::new(40.0, -30.0, 5.0);
         let brute = tris
@@ -332,5 +362,42 @@ mod tests {
         let h = hausdorff(&square(0.25, 0.5), &square(0.0, 1.0), 0.05);
         assert!((h.a_to_b - 0.25).abs() < 1e-12);
         assert!((h.b_to_a - (0.5f64 + 0.0625).sqrt()).abs() < 1e-12);
+    }
+
+    /// The early-exit search must give the maximum over every sample exactly.
+    #[test]
+    fn one_sided_distances_equal_the_maximum_over_all_samples() {
+        let bumpy = |phase: f64| {
+            let z = |i: usize, j: usize| 0.1 * ((i as f64 + phase) * 1.3).sin() * (j as f64).cos();
+            let p = |i: usize, j: usize| Vec3::new(i as f64, j as f64, z(i, j));
+            let mut tris = Vec::new();
+            for i in 0..8 {
+                for j in 0..8 {
+                    tris.push([p(i, j), p(i + 1, j), p(i + 1, j + 1)]);
+                    tris.push([p(i, j), p(i + 1, j + 1), p(i, j + 1)]);
+                }
+            }
+            tris
+        };
+        let (a, b) = (bumpy(0.0), bumpy(0.7));
+        let spacing = 0.3;
+        let brute = |from: &[Triangle], to: &[Triangle]| {
+            let mut samples = Vec::new();
+            for t in from {
+                sample_triangle(t, spacing, &mut samples);
+            }
+            samples
+                .iter()
+                .map(|p| {
+                    to.iter()
+                        .map(|t| (closest_point_on_triangle(p, t) - p).norm())
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .fold(0.0, f64::max)
+        };
+        let h = hausdorff(&a, &b, spacing);
+        assert!(h.a_to_b > 0.01);
+        assert_eq!(h.a_to_b, brute(&a, &b));
+        assert_eq!(h.b_to_a, brute(&b, &a));
     }
 }
