@@ -3,7 +3,10 @@
 //!
 //!     cargo run --release -p polycube-improve-hex --example improve_models -- MODEL.mesh...
 //!
-//! `IMPROVE_PARAMS="iterations=10 pad=false"` sets parameters of `improve_hex`.
+//! `IMPROVE_PARAMS="iterations=10 pad=false"` sets parameters of `improve_hex`;
+//! `IMPROVE_REPEAT=5` runs `improve_hex` five times on the same extracted
+//! mesh and reports the fastest (the machine is shared: the best of several
+//! runs is the figure to compare between builds).
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -16,6 +19,11 @@ fn main() {
     let text = std::env::var("IMPROVE_PARAMS").unwrap_or_default();
     let improve_params =
         Params::from_pairs(text.split_whitespace().filter_map(|kv| kv.split_once('=')));
+    let repeat: usize = std::env::var("IMPROVE_REPEAT")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(1)
+        .max(1);
     for path in std::env::args().skip(1) {
         let raw = match polycube_mesh::io::read_path(std::path::Path::new(&path)) {
             Ok(r) => r,
@@ -30,16 +38,30 @@ fn main() {
         let progress = |_: polycube_pipeline::Progress| {};
         let start = Instant::now();
         let mut failed = None;
+        let mut fastest_improve = f64::INFINITY;
         for kind in StageKind::ALL {
             let stage = registry.get(kind, "").expect("built in");
-            let mut cache = None;
-            let mut ctx = RunContext::new(&cancel, &progress, &mut cache);
             let params = if kind == StageKind::ImproveHex {
                 improve_params.clone()
             } else {
                 Params::default()
             };
-            match run_stage(stage.as_ref(), &state, &params, &mut ctx) {
+            let runs = if kind == StageKind::ImproveHex {
+                repeat
+            } else {
+                1
+            };
+            let mut next = None;
+            for _ in 0..runs {
+                let mut cache = None;
+                let mut ctx = RunContext::new(&cancel, &progress, &mut cache);
+                let t = Instant::now();
+                next = Some(run_stage(stage.as_ref(), &state, &params, &mut ctx));
+                if kind == StageKind::ImproveHex {
+                    fastest_improve = fastest_improve.min(t.elapsed().as_secs_f64());
+                }
+            }
+            match next.expect("at least one run") {
                 Ok(next) => state = next,
                 Err(e) => {
                     failed = Some(format!("{}: {e}", kind.name()));
@@ -56,10 +78,9 @@ fn main() {
             continue;
         }
         let s = &state.report["improve_hex"];
-        let t = &state.report["timings_s"];
         let f = |side: &str, key: &str| s[side][key].as_f64().unwrap_or(f64::NAN);
         println!(
-            "{name:14} hexes {:6} -> {:6}  minSJ {:8.4} -> {:7.4}  neg {:.5} -> {:.5}  meanSJ {:.3} -> {:.3}  haus {:.4} -> {:.4}  closed {} -> {}  improve {:.2}s  total {:.1}s",
+            "{name:14} hexes {:6} -> {:6}  minSJ {:8.4} -> {:7.4}  neg {:.5} -> {:.5}  meanSJ {:.3} -> {:.3}  haus {:.4} -> {:.4}  closed {} -> {}  improve {:.3}s  total {:.1}s",
             s["raw"]["hexes"],
             s["final"]["hexes"],
             f("raw", "min_scaled_jacobian"),
@@ -72,7 +93,7 @@ fn main() {
             f("final", "hausdorff_rel"),
             s["raw"]["closed_manifold"],
             s["final"]["closed_manifold"],
-            t["improve_hex"].as_f64().unwrap_or(f64::NAN),
+            fastest_improve,
             start.elapsed().as_secs_f64(),
         );
         if !s["raw"]["closed_manifold"].as_bool().unwrap_or(false) {

@@ -98,6 +98,21 @@ fn chi(s: f64, eps: f64) -> (f64, f64) {
     (value, slope)
 }
 
+/// The energy of one frame alone, as [`frame_energy`] computes it (the same
+/// operations, so the same bits): the line searches only compare energies.
+pub fn frame_energy_value(j: &[Vec3; 3], eps: f64) -> Option<f64> {
+    let m = (j[0].norm_squared() + j[1].norm_squared() + j[2].norm_squared()) / 3.0;
+    if m <= 0.0 || !m.is_finite() {
+        return None;
+    }
+    let s = j[0].cross(&j[1]).dot(&j[2]) / (m * m.sqrt());
+    let (c, _) = chi(s, eps);
+    if c <= 0.0 {
+        return None;
+    }
+    Some(1.0 / c)
+}
+
 /// The energy of one frame and its derivative with respect to the columns;
 /// `None` for a zero frame (every position of a corner collapsed onto its
 /// neighbours), which no step may reach.
@@ -223,14 +238,16 @@ fn frames_energy(
     let mut out = corner;
     for &f in frames {
         let j = frame(p, f);
+        let Some((k, acc)) = out.as_mut() else {
+            total += frame_energy_value(&j, eps)?;
+            continue;
+        };
         let (e, g) = frame_energy(&j, eps)?;
         total += e;
-        if let Some((k, acc)) = out.as_mut() {
-            let w = FRAME_WEIGHTS[f][*k];
-            for c in 0..3 {
-                if w[c] != 0.0 {
-                    **acc += g[c] * w[c];
-                }
+        let w = FRAME_WEIGHTS[f][*k];
+        for c in 0..3 {
+            if w[c] != 0.0 {
+                **acc += g[c] * w[c];
             }
         }
     }

@@ -55,19 +55,49 @@ fn principal_axes(p: &[Vec3; 8]) -> [Vec3; 3] {
 /// the eight corners and of the unit principal axes at the centre, in [-1, 1];
 /// 1 for a cube, <= 0 for an inverted or degenerate hex.
 pub fn hex_scaled_jacobian(p: &[Vec3; 8]) -> f64 {
-    let unit_det = |[a, b, c]: [Vec3; 3]| {
-        let (la, lb, lc) = (a.norm(), b.norm(), c.norm());
+    let unit_det = |[a, b, c]: [Vec3; 3], [la, lb, lc]: [f64; 3]| {
         if la == 0.0 || lb == 0.0 || lc == 0.0 {
             0.0
         } else {
             det3(&a, &b, &c) / (la * lb * lc)
         }
     };
-    let mut min = unit_det(principal_axes(p));
+    let axes = principal_axes(p);
+    let mut min = unit_det(axes, axes.map(|a| a.norm()));
+    // Each edge is in two corner frames: its length once, not twice (the
+    // smoothing's line searches call this for every trial position).
+    let lengths = HEX_EDGES.map(|[a, b]| (p[b] - p[a]).norm());
     for corner in 0..8 {
-        min = min.min(unit_det(corner_frame(p, corner)));
+        let frame_lengths = CORNER_EDGES[corner].map(|e| lengths[e]);
+        min = min.min(unit_det(corner_frame(p, corner), frame_lengths));
     }
     min.clamp(-1.0, 1.0)
+}
+
+/// For each corner, the index in [`HEX_EDGES`] of the edge to each of its
+/// [`HEX_CORNER_NEIGHBORS`].
+const CORNER_EDGES: [[usize; 3]; 8] = corner_edges();
+
+const fn corner_edges() -> [[usize; 3]; 8] {
+    let mut out = [[0; 3]; 8];
+    let mut corner = 0;
+    while corner < 8 {
+        let mut c = 0;
+        while c < 3 {
+            let n = HEX_CORNER_NEIGHBORS[corner][c];
+            let mut e = 0;
+            while e < 12 {
+                let [a, b] = HEX_EDGES[e];
+                if (a == corner && b == n) || (a == n && b == corner) {
+                    out[corner][c] = e;
+                }
+                e += 1;
+            }
+            c += 1;
+        }
+        corner += 1;
+    }
+    out
 }
 
 /// Shape of a hex: the smallest 3 det(A)^(2/3) / |A|_F^2 over the corner
@@ -127,6 +157,46 @@ pub fn tet_scaled_jacobian(p: &[Vec3; 4]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The scaled Jacobian as defined, every frame's lengths measured anew.
+    fn scaled_jacobian_by_definition(p: &[Vec3; 8]) -> f64 {
+        let unit_det = |[a, b, c]: [Vec3; 3]| {
+            let (la, lb, lc) = (a.norm(), b.norm(), c.norm());
+            if la == 0.0 || lb == 0.0 || lc == 0.0 {
+                0.0
+            } else {
+                det3(&a, &b, &c) / (la * lb * lc)
+            }
+        };
+        (0..8)
+            .map(|k| unit_det(corner_frame(p, k)))
+            .fold(unit_det(principal_axes(p)), f64::min)
+            .clamp(-1.0, 1.0)
+    }
+
+    #[test]
+    fn shared_edge_lengths_give_the_definition_bit_for_bit() {
+        for (k, (a, b)) in CORNER_EDGES.iter().zip(HEX_CORNER_NEIGHBORS).enumerate() {
+            for (e, n) in a.iter().zip(b) {
+                let [u, v] = HEX_EDGES[*e];
+                assert!((u, v) == (k, n) || (u, v) == (n, k));
+            }
+        }
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..500 {
+            let p = unit_cube().map(|c| c + Vec3::new(next(), next(), next()) * 0.6);
+            assert_eq!(
+                hex_scaled_jacobian(&p).to_bits(),
+                scaled_jacobian_by_definition(&p).to_bits()
+            );
+        }
+    }
 
     fn unit_cube() -> [Vec3; 8] {
         [
