@@ -399,6 +399,13 @@ impl Sweeps<'_, '_> {
     ) -> Result<(), StageError> {
         let n = hex.positions.len();
         let mut active = std::mem::take(active);
+        let shape_of =
+            |hex: &HexMesh, h: usize| min_shape_ratio(&hex.hexes[h].map(|v| hex.positions[v]));
+        // Each hex's worst frame, measured again only after a vertex of it
+        // moved: the sweeps after the global ones move few vertices, and
+        // measuring every hex each sweep was a twentieth of the smoothing.
+        let mut shape: Vec<f64> = (0..hex.hexes.len()).map(|h| shape_of(hex, h)).collect();
+        let mut stale = vec![false; hex.hexes.len()];
         for sweep in 0..options.iterations {
             cancelled()?;
             if sweep >= options.global_sweeps {
@@ -408,9 +415,11 @@ impl Sweeps<'_, '_> {
                 break;
             }
             out.sweeps += 1;
-            let s_min = (0..hex.hexes.len())
-                .map(|h| min_shape_ratio(&hex.hexes[h].map(|v| hex.positions[v])))
-                .fold(f64::INFINITY, f64::min);
+            for (h, stale) in stale.iter_mut().enumerate().filter(|(_, s)| **s) {
+                shape[h] = shape_of(hex, h);
+                *stale = false;
+            }
+            let s_min = shape.iter().copied().fold(f64::INFINITY, f64::min);
             let eps = regularization(s_min);
             let mut next_active = vec![false; n];
             for v in 0..n {
@@ -429,6 +438,7 @@ impl Sweeps<'_, '_> {
                 };
                 for (&(hh, _), q) in around.iter().zip(new_sj) {
                     sj[hh] = q;
+                    stale[hh] = true;
                 }
                 hex.positions[v] = y;
                 out.accepted_steps += 1;

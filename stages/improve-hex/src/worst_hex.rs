@@ -22,7 +22,9 @@
 //! rounded edge gentler than the feature angle.
 
 use polycube_hexex::hex_boundary;
-use polycube_mesh::quality::hex_scaled_jacobian;
+use polycube_mesh::quality::{
+    hex_scaled_jacobian, scaled_jacobian_away_from, scaled_jacobian_moving,
+};
 use polycube_mesh::{HexMesh, Vec3};
 use polycube_pipeline::StageError;
 
@@ -187,6 +189,12 @@ pub fn raise_minimum(
                 freedom: f,
                 below,
                 start: start[v],
+                away: around
+                    .iter()
+                    .map(|&(h, k)| {
+                        scaled_jacobian_away_from(&corners(hex, h, k, &hex.positions[v]), k)
+                    })
+                    .collect(),
             };
             if let Some((y, new_sj)) = mover.best_move(v, &sj, &mut hints) {
                 for (&(hh, _), s) in around.iter().zip(new_sj) {
@@ -326,6 +334,10 @@ struct Mover<'a, 'q> {
     below: f64,
     /// Where the vertex was before the ascent.
     start: Vec3,
+    /// Per hex around, the frames the vertex does not move
+    /// ([`scaled_jacobian_away_from`]): each trial position measures only
+    /// the five that move with it.
+    away: Vec<f64>,
 }
 
 impl Mover<'_, '_> {
@@ -333,7 +345,8 @@ impl Mover<'_, '_> {
     fn jacobians(&self, x: &Vec3) -> Vec<f64> {
         self.around
             .iter()
-            .map(|&(h, k)| hex_scaled_jacobian(&corners(self.hex, h, k, x)))
+            .zip(&self.away)
+            .map(|(&(h, k), &away)| scaled_jacobian_moving(&corners(self.hex, h, k, x), k, away))
             .collect()
     }
 

@@ -55,15 +55,7 @@ fn principal_axes(p: &[Vec3; 8]) -> [Vec3; 3] {
 /// the eight corners and of the unit principal axes at the centre, in [-1, 1];
 /// 1 for a cube, <= 0 for an inverted or degenerate hex.
 pub fn hex_scaled_jacobian(p: &[Vec3; 8]) -> f64 {
-    let unit_det = |[a, b, c]: [Vec3; 3], [la, lb, lc]: [f64; 3]| {
-        if la == 0.0 || lb == 0.0 || lc == 0.0 {
-            0.0
-        } else {
-            det3(&a, &b, &c) / (la * lb * lc)
-        }
-    };
-    let axes = principal_axes(p);
-    let mut min = unit_det(axes, axes.map(|a| a.norm()));
+    let mut min = frame_unit_det(principal_axes(p));
     // Each edge is in two corner frames: its length once, not twice (the
     // smoothing's line searches call this for every trial position).
     let lengths = HEX_EDGES.map(|[a, b]| (p[b] - p[a]).norm());
@@ -72,6 +64,45 @@ pub fn hex_scaled_jacobian(p: &[Vec3; 8]) -> f64 {
         min = min.min(unit_det(corner_frame(p, corner), frame_lengths));
     }
     min.clamp(-1.0, 1.0)
+}
+
+/// The smallest unit determinant of the four corner frames of a hex that do
+/// not move with corner `k` (not clamped): the part of
+/// [`hex_scaled_jacobian`] a search over positions of corner `k` measures
+/// once, for [`scaled_jacobian_moving`].
+pub fn scaled_jacobian_away_from(p: &[Vec3; 8], k: usize) -> f64 {
+    (0..8)
+        .filter(|&c| c != k && !HEX_CORNER_NEIGHBORS[k].contains(&c))
+        .map(|c| frame_unit_det(corner_frame(p, c)))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// [`hex_scaled_jacobian`] of `p`, bit for bit, given `away`, the
+/// [`scaled_jacobian_away_from`] corner `k` of the same hex with any
+/// position of corner `k`: only the five frames that move with it (its own,
+/// its three neighbours' and the centre) are measured.
+pub fn scaled_jacobian_moving(p: &[Vec3; 8], k: usize, away: f64) -> f64 {
+    let moving = std::iter::once(k)
+        .chain(HEX_CORNER_NEIGHBORS[k])
+        .map(|c| frame_unit_det(corner_frame(p, c)))
+        .fold(away, f64::min);
+    moving
+        .min(frame_unit_det(principal_axes(p)))
+        .clamp(-1.0, 1.0)
+}
+
+/// det / (product of the column lengths); 0 with a zero column.
+fn frame_unit_det(frame: [Vec3; 3]) -> f64 {
+    unit_det(frame, frame.map(|c| c.norm()))
+}
+
+/// [`frame_unit_det`] with the column lengths given.
+fn unit_det([a, b, c]: [Vec3; 3], [la, lb, lc]: [f64; 3]) -> f64 {
+    if la == 0.0 || lb == 0.0 || lc == 0.0 {
+        0.0
+    } else {
+        det3(&a, &b, &c) / (la * lb * lc)
+    }
 }
 
 /// For each corner, the index in [`HEX_EDGES`] of the edge to each of its
@@ -172,6 +203,29 @@ mod tests {
             .map(|k| unit_det(corner_frame(p, k)))
             .fold(unit_det(principal_axes(p)), f64::min)
             .clamp(-1.0, 1.0)
+    }
+
+    #[test]
+    fn a_moving_corner_gives_the_whole_scaled_jacobian_bit_for_bit() {
+        let mut seed = 777u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for trial in 0..400 {
+            let before = unit_cube().map(|c| c + Vec3::new(next(), next(), next()) * 0.5);
+            let k = trial % 8;
+            let away = scaled_jacobian_away_from(&before, k);
+            let mut after = before;
+            after[k] += Vec3::new(next(), next(), next()) * 0.8;
+            assert_eq!(
+                scaled_jacobian_moving(&after, k, away).to_bits(),
+                hex_scaled_jacobian(&after).to_bits(),
+                "trial {trial}"
+            );
+        }
     }
 
     #[test]
