@@ -1,7 +1,8 @@
 //! The `improve_hex` stage (Sec. 10; issue 6 item 6): the raw hex mesh of
 //! extraction is squeezed flat where a polycube edge lies on a smooth part of
 //! the boundary, so some hexes have a scaled Jacobian near or below zero.
-//! [`pad`] adds one layer of hexes along the whole boundary, after which
+//! [`pad`] adds one layer of hexes along the whole boundary ([`pad_quads`]
+//! under the part [`quads_to_pad`] chooses around poor hexes), after which
 //! [`smooth`] moves the vertices by the barrier energy of [`frame_energy`]
 //! (boundary vertices sliding on the input [`Surface`], fixed near its
 //! creases) until every hex is positive, never letting a hex fall below a
@@ -15,6 +16,7 @@
 //! keeps the extracted mesh as `raw_hex`.
 
 pub mod frame_energy;
+pub mod local_padding;
 pub mod padding;
 pub mod smoothing;
 pub mod stage;
@@ -25,7 +27,8 @@ mod test_meshes;
 mod tests;
 pub mod worst_hex;
 
-pub use padding::{DEFAULT_DEPTH, Padding, pad};
+pub use local_padding::quads_to_pad;
+pub use padding::{DEFAULT_DEPTH, Padding, pad, pad_quads};
 pub use smoothing::{CREASE_GAP, SmoothOptions, Smoothing, smooth};
 pub use stage::{
     ImproveOptions, Improved, PARAMETERS, PadAndSmooth, PadMode, figures, figures_of_section,

@@ -1,4 +1,5 @@
-//! Padding (Sec. 10): one new layer of hexes along the whole boundary.
+//! Padding (Sec. 10): one new layer of hexes along the whole boundary
+//! ([`pad`]), or under a chosen part of it ([`pad_quads`]).
 //!
 //! A raw hex is squeezed flat where a polycube edge lies on a smooth part of
 //! the boundary: two of its faces lie on the surface at almost 180 degrees and
@@ -24,6 +25,7 @@
 use std::collections::HashMap;
 
 use polycube_hexex::hex_boundary;
+use polycube_mesh::hex_mesh::BoundaryFace;
 use polycube_mesh::quality::hex_scaled_jacobian;
 use polycube_mesh::{HexMesh, Vec3};
 
@@ -51,15 +53,39 @@ pub struct Padding {
 /// Old vertex `v` keeps its index; new vertices are appended.
 pub fn pad(hex: &HexMesh, depth: f64, floor: f64) -> Padding {
     let quads = hex_boundary(hex).quads;
+    let all = vec![true; quads.len()];
+    pad_quads(hex, &quads, &all, depth, floor)
+}
+
+/// Pads the boundary quads of `hex` marked in `selected` (`quads` is
+/// `hex_boundary(hex).quads`): one new hex under each. A vertex whose
+/// boundary quads are all selected moves inward as in [`pad`]; one on the
+/// border of the selection (a convex crease, see `local_padding`) moves
+/// along the unselected side, away from the crease, so the new layer ends
+/// there with a side face on that side instead of a wedge.
+pub fn pad_quads(
+    hex: &HexMesh,
+    quads: &[[usize; 4]],
+    selected: &[bool],
+    depth: f64,
+    floor: f64,
+) -> Padding {
     let n = hex.positions.len();
     let mut copy_of: HashMap<usize, usize> = HashMap::new();
     let mut order = Vec::new();
     let mut normal = vec![Vec3::zeros(); n];
+    let mut outside_normal = vec![Vec3::zeros(); n];
     let mut edge_sum = vec![0.0; n];
     let mut edge_count = vec![0usize; n];
-    for q in &quads {
+    for (q, &chosen) in quads.iter().zip(selected) {
         let p = q.map(|v| hex.positions[v]);
         let area = 0.5 * (p[2] - p[0]).cross(&(p[3] - p[1]));
+        if !chosen {
+            for &v in q {
+                outside_normal[v] += area;
+            }
+            continue;
+        }
         for i in 0..4 {
             let v = q[i];
             normal[v] += area;
@@ -76,16 +102,29 @@ pub fn pad(hex: &HexMesh, depth: f64, floor: f64) -> Padding {
     }
     let mut positions = hex.positions.clone();
     positions.extend(order.iter().map(|&v| hex.positions[v]));
-    // The full inward move of each boundary vertex.
+    // The full move of each padded vertex.
     let moves: Vec<Vec3> = order
         .iter()
         .map(|&v| {
             let len = normal[v].norm();
-            if len > 0.0 && edge_count[v] > 0 {
-                -normal[v] / len * (depth * edge_sum[v] / edge_count[v] as f64)
-            } else {
-                Vec3::zeros()
+            if len == 0.0 || edge_count[v] == 0 {
+                return Vec3::zeros();
             }
+            let inward = -normal[v] / len;
+            let outside = outside_normal[v].norm();
+            // On the border: inward within the unselected side's tangent plane.
+            let dir = if outside > 0.0 {
+                let m = outside_normal[v] / outside;
+                let along = inward - m * m.dot(&inward);
+                if along.norm() > 1e-3 {
+                    along / along.norm()
+                } else {
+                    inward
+                }
+            } else {
+                inward
+            };
+            dir * (depth * edge_sum[v] / edge_count[v] as f64)
         })
         .collect();
     let mut scale = vec![1.0; order.len()];
@@ -132,50 +171,91 @@ pub fn pad(hex: &HexMesh, depth: f64, floor: f64) -> Padding {
         }
     }
     let mut hexes = hex.hexes.clone();
-    for q in &quads {
+    let padded: Vec<usize> = (0..quads.len()).filter(|&i| selected[i]).collect();
+    for &i in &padded {
         // Bottom: the old (now inner) quad; top: its copy, both in the outward
         // order, so the top face points out and the hex is positive.
+        let q = quads[i];
         let top = q.map(|v| copy_of[&v]);
         hexes.push([q[0], q[1], q[2], q[3], top[0], top[1], top[2], top[3]]);
     }
-    // The new boundary is the top face (local face 1) of every new hex, each
-    // above an old boundary face: it inherits that face's patch and reference.
-    let boundary = if hex.boundary.is_empty() {
-        Vec::new()
-    } else {
-        let sorted = |mut q: [usize; 4]| {
-            q.sort_unstable();
-            q
-        };
-        let tag_of: HashMap<[usize; 4], polycube_mesh::hex_mesh::BoundaryFace> = hex
-            .tagged_boundary()
-            .into_iter()
-            .map(|b| (sorted(hex.face_vertices(b.hex, b.face)), b))
-            .collect();
-        quads
-            .iter()
-            .enumerate()
-            .filter_map(|(i, q)| {
-                tag_of
-                    .get(&sorted(*q))
-                    .map(|b| polycube_mesh::hex_mesh::BoundaryFace {
-                        hex: hex.hexes.len() + i,
-                        face: 1,
-                        ..*b
-                    })
-            })
-            .collect()
+    let mut out = HexMesh {
+        positions,
+        hexes,
+        boundary: Vec::new(),
     };
+    if !hex.boundary.is_empty() {
+        out.boundary = carry_tags(hex, quads, selected, &padded, &out);
+    }
     Padding {
-        hex: HexMesh {
-            positions,
-            hexes,
-            boundary,
-        },
-        boundary_quads: quads.len(),
+        hex: out,
+        boundary_quads: padded.len(),
         new_vertices: order.len(),
         shortened_moves: shortened.iter().filter(|&&s| s).count(),
     }
+}
+
+/// The boundary tags of the padded mesh `out`: an unpadded face keeps its
+/// own, the top of a new hex (local face 1) the one of the face below it,
+/// and a side face where the layer ends the one of the unpadded face it
+/// lies beside.
+fn carry_tags(
+    hex: &HexMesh,
+    quads: &[[usize; 4]],
+    selected: &[bool],
+    padded: &[usize],
+    out: &HexMesh,
+) -> Vec<BoundaryFace> {
+    let sorted = |mut q: [usize; 4]| {
+        q.sort_unstable();
+        q
+    };
+    let tag_of: HashMap<[usize; 4], BoundaryFace> = hex
+        .tagged_boundary()
+        .into_iter()
+        .map(|b| (sorted(hex.face_vertices(b.hex, b.face)), b))
+        .collect();
+    let tag_of_quad = |q: &[usize; 4]| tag_of.get(&sorted(*q)).copied();
+    // Unpadded quads by their edges, for the side faces.
+    let mut beside: HashMap<(usize, usize), usize> = HashMap::new();
+    for (i, q) in quads.iter().enumerate().filter(|(i, _)| !selected[*i]) {
+        for k in 0..4 {
+            let (a, b) = (q[k], q[(k + 1) % 4]);
+            beside.insert((a.min(b), a.max(b)), i);
+        }
+    }
+    let old = hex.hexes.len();
+    let n = hex.positions.len();
+    out.boundary_faces()
+        .into_iter()
+        .map(|(h, face)| {
+            let vertices = out.face_vertices(h, face);
+            let tag = if h < old {
+                tag_of_quad(&vertices)
+            } else {
+                let below = &quads[padded[h - old]];
+                let side = if face == 1 {
+                    None
+                } else {
+                    let old_edge: Vec<usize> =
+                        vertices.iter().copied().filter(|&v| v < n).collect();
+                    match old_edge[..] {
+                        [a, b] => beside.get(&(a.min(b), a.max(b))).map(|&i| &quads[i]),
+                        _ => None,
+                    }
+                };
+                tag_of_quad(side.unwrap_or(below))
+            };
+            let t = tag.unwrap_or(BoundaryFace {
+                hex: h,
+                face,
+                patch: polycube_mesh::hex_mesh::NO_PATCH,
+                label: polycube_mesh::hex_mesh::NO_LABEL,
+                reference: 0,
+            });
+            BoundaryFace { hex: h, face, ..t }
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -4,17 +4,19 @@
 //! A layer costs quality where the raw mesh is already good: at a sharp
 //! feature the new hexes are wedges that no vertex kept on the feature can
 //! square. So by default (`pad = true`) the stage tries the layer only when
-//! the raw minimum is below the smoothing target: then the unpadded and the
-//! padded mesh are both smoothed and raised (the worst-hex ascent), side by
-//! side, and the padded one is kept only if its worst hex is better;
-//! `pad = always` forces the layer, `pad = false` never adds it.
+//! the raw minimum is below the smoothing target: then the unpadded mesh,
+//! the mesh with the whole layer and, when `local_padding` finds a part of
+//! the boundary to pad, the mesh with the layer there only are smoothed and
+//! raised (the worst-hex ascent) side by side, and the one with the best
+//! worst hex is kept (the first of a tie in that order);
+//! `pad = always` forces the whole layer, `pad = false` never adds one.
 
 use std::sync::Arc;
 use std::time::Instant;
 
 use polycube_hexex::{
-    QualityReport, Summary, bounding_box_diagonal, hex_quality, hex_section, histogram_json,
-    quality_report,
+    QualityReport, Summary, bounding_box_diagonal, hex_boundary, hex_quality, hex_section,
+    histogram_json, quality_report,
 };
 use polycube_mesh::HexMesh;
 use polycube_pipeline::{
@@ -23,7 +25,8 @@ use polycube_pipeline::{
 };
 use serde_json::{Value, json};
 
-use crate::padding::{DEFAULT_DEPTH, pad};
+use crate::local_padding::quads_to_pad;
+use crate::padding::{DEFAULT_DEPTH, pad, pad_quads};
 use crate::smoothing::{RELEASE_BELOW, SmoothOptions, Smoothing, release_flat, smooth};
 use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface};
 use crate::worst_hex::{Ascent, AscentOptions, raise_minimum};
@@ -276,24 +279,45 @@ struct Candidate {
     ascent: Value,
 }
 
+/// The boundary layer a candidate gets.
+#[derive(Clone, Copy)]
+enum Layer<'a> {
+    None,
+    /// Under the marked boundary quads only (`local_padding`).
+    Local(&'a [[usize; 4]], &'a [bool]),
+    Whole,
+}
+
 fn candidate(
     raw: &HexMesh,
-    padded: bool,
+    layer: Layer,
     surface: &Surface,
     diagonal: f64,
     options: &ImproveOptions,
     cancelled: &dyn Fn() -> Result<(), StageError>,
 ) -> Result<Candidate, StageError> {
-    let (mut hex, padding) = if padded {
-        let p = pad(raw, options.depth, options.smoothing.floor);
-        let info = json!({
-            "new_hexes": p.boundary_quads,
-            "new_vertices": p.new_vertices,
-            "shortened_moves": p.shortened_moves,
-        });
-        (p.hex, info)
-    } else {
-        (raw.clone(), Value::Null)
+    let padding = match layer {
+        Layer::None => None,
+        Layer::Whole => Some(pad(raw, options.depth, options.smoothing.floor)),
+        Layer::Local(quads, selected) => Some(pad_quads(
+            raw,
+            quads,
+            selected,
+            options.depth,
+            options.smoothing.floor,
+        )),
+    };
+    let (mut hex, padding) = match padding {
+        Some(p) => {
+            let info = json!({
+                "new_hexes": p.boundary_quads,
+                "new_vertices": p.new_vertices,
+                "shortened_moves": p.shortened_moves,
+                "local": matches!(layer, Layer::Local(..)),
+            });
+            (p.hex, info)
+        }
+        None => (raw.clone(), Value::Null),
     };
     cancelled()?;
     let smoothing = if options.smooth {
@@ -363,43 +387,61 @@ pub fn improve(
     let diagonal = bounding_box_diagonal(input);
 
     let start = Instant::now();
-    let build = |padded: bool| candidate(raw, padded, &surface, diagonal, options, cancelled);
-    // The first candidate, and the padded one when it competes with it.
+    let build = |layer: Layer| candidate(raw, layer, &surface, diagonal, options, cancelled);
+    // The first candidate, and the padded ones when they compete with it.
     // Smoothing never lowers the minimum: from a raw minimum at the target
     // the unpadded result reaches it too and the layer is never tried.
-    // Otherwise both may be needed, so they are built side by side (two threads).
-    let (first, second) = match options.pad {
-        PadMode::Never => (build(false)?, None),
-        PadMode::Always => (build(true)?, None),
-        PadMode::WhereItHelps if raw_min >= options.smoothing.target => (build(false)?, None),
+    // Otherwise all may be needed, so they are built side by side.
+    let boundary_quads;
+    let local;
+    let candidates: Vec<Candidate> = match options.pad {
+        PadMode::Never => vec![build(Layer::None)?],
+        PadMode::Always => vec![build(Layer::Whole)?],
+        PadMode::WhereItHelps if raw_min >= options.smoothing.target => vec![build(Layer::None)?],
         PadMode::WhereItHelps => {
-            let (a, b) = std::thread::scope(|scope| {
-                let other = scope.spawn(|| build(true));
-                let a = build(false);
-                let b = other.join().unwrap_or_else(|_| {
-                    Err(StageError::Failed("padding and smoothing panicked".into()))
-                });
-                (a, b)
+            boundary_quads = hex_boundary(raw).quads;
+            let poor: Vec<bool> = hex_quality(raw)
+                .scaled_jacobian
+                .iter()
+                .map(|&q| q < options.smoothing.target)
+                .collect();
+            local = quads_to_pad(raw, &boundary_quads, &poor, options.feature_angle_deg);
+            let mut layers = vec![Layer::None, Layer::Whole];
+            if let Some(selected) = &local {
+                layers.push(Layer::Local(&boundary_quads, selected));
+            }
+            let built: Vec<Result<Candidate, StageError>> = std::thread::scope(|scope| {
+                let others: Vec<_> = layers[1..]
+                    .iter()
+                    .map(|&layer| scope.spawn(move || build(layer)))
+                    .collect();
+                let mut all = vec![build(layers[0])];
+                all.extend(others.into_iter().map(|t| {
+                    t.join().unwrap_or_else(|_| {
+                        Err(StageError::Failed("padding and smoothing panicked".into()))
+                    })
+                }));
+                all
             });
-            // Both compete on their worst hex after the ascent: an unpadded
+            // All compete on their worst hex after the ascent: an unpadded
             // mesh the ascent lifts past the target can still lose to the
             // layer (the knot: 0.59 against 0.81, mean 0.73 against 0.94).
-            (a?, Some(b?))
+            built.into_iter().collect::<Result<_, _>>()?
         }
     };
     let mut tried = serde_json::Map::new();
-    for c in std::iter::once(&first).chain(second.as_ref()) {
-        let key = if c.padding.is_null() {
-            "unpadded_min_scaled_jacobian"
-        } else {
-            "padded_min_scaled_jacobian"
+    for c in &candidates {
+        let key = match &c.padding {
+            Value::Null => "unpadded_min_scaled_jacobian",
+            p if p["local"] == json!(true) => "locally_padded_min_scaled_jacobian",
+            _ => "padded_min_scaled_jacobian",
         };
         tried.insert(key.into(), finite(c.min));
     }
-    let mut best = match second {
-        Some(b) if b.min > first.min => b,
-        _ => first,
-    };
+    let mut best = candidates
+        .into_iter()
+        .reduce(|best, c| if c.min > best.min { c } else { best })
+        .expect("at least one candidate");
     // Flat even with the layer: the last resort lets the boundary of those
     // hexes leave the surface a little (smoothing::release_flat).
     let mut release = Value::Null;

@@ -41,7 +41,12 @@ fn run(
 /// The sphere, run through every stage before improve_hex (`None` without
 /// the shared models).
 fn extracted_sphere() -> Option<(Arc<polycube_mesh::PreparedMesh>, PipelineState)> {
-    let path = model("sphere")?;
+    extracted("sphere")
+}
+
+/// A shared model run through every stage before improve_hex.
+fn extracted(name: &str) -> Option<(Arc<polycube_mesh::PreparedMesh>, PipelineState)> {
+    let path = model(name)?;
     let raw = polycube_mesh::io::read_path(&path).unwrap();
     let mesh = Arc::new(polycube_mesh::PreparedMesh::prepare(&raw).unwrap());
     let mut state = PipelineState::new(mesh.clone());
@@ -221,4 +226,41 @@ fn the_worst_hex_ascent_lifts_the_spheres_minimum_and_keeps_the_boundary_on_the_
     }
     let bad = Params::from_pairs([("raise_below", "0")]);
     assert!(run(StageKind::ImproveHex, &state, &bad).is_err());
+}
+
+/// The hollow box's raw mesh is poor only around its void: the layer there
+/// alone (ending at the outer box's convex edges) beats both no layer and the
+/// whole layer on the worst hex, and adds fewer hexes.
+#[test]
+fn the_hollow_box_is_padded_around_its_void_only() {
+    let Some((mesh, state)) = extracted("hollow_box") else {
+        return;
+    };
+    let improved = run(StageKind::ImproveHex, &state, &Params::default()).unwrap();
+    let section = &improved.report["improve_hex"];
+    let tried = &section["candidates"];
+    let local = f(&tried["locally_padded_min_scaled_jacobian"]);
+    assert!(local > f(&tried["padded_min_scaled_jacobian"]), "{tried}");
+    assert!(local > f(&tried["unpadded_min_scaled_jacobian"]), "{tried}");
+    assert_eq!(section["padding"]["local"], true);
+    let raw = state.hex.as_ref().unwrap();
+    let written = improved.hex.clone().unwrap();
+    let boundary = polycube_hexex::hex_boundary(&written);
+    assert!(boundary.closed_manifold());
+    let new_hexes = written.hexes.len() - raw.hexes.len();
+    assert_eq!(
+        new_hexes as u64,
+        section["padding"]["new_hexes"].as_u64().unwrap()
+    );
+    assert!(new_hexes < polycube_hexex::hex_boundary(raw).quads.len() / 2);
+    assert_eq!(f(&section["final"]["min_scaled_jacobian"]), local);
+    // Every boundary face keeps a tag from the extracted mesh.
+    assert_eq!(written.boundary, written.tagged_boundary());
+    assert!(
+        written
+            .boundary
+            .iter()
+            .all(|b| b.patch != polycube_mesh::hex_mesh::NO_PATCH)
+    );
+    assert_hex_describes_the_final_mesh(&improved, mesh.mesh());
 }
