@@ -24,6 +24,7 @@ mod pipeline;
 mod plugin_policy;
 mod plugins;
 mod service;
+mod shutdown;
 mod status;
 mod store;
 mod tls;
@@ -48,6 +49,7 @@ use crate::exposure::Exposure;
 use crate::ledger::Ledger;
 use crate::limits::Limits;
 use crate::listen::Listen;
+use crate::shutdown::Shutdown;
 
 /// polycubed: keeps tet meshes resident and serves each polycube stage as a gRPC call.
 #[derive(Parser, Debug)]
@@ -254,13 +256,14 @@ async fn serve(args: Args) -> anyhow::Result<()> {
         .add_service(reflection_v1alpha)
         .add_service(svc);
     let grace = Duration::from_secs(args.shutdown_grace_s);
+    let shutdown = Shutdown::listen()?;
     match &args.listen {
         Listen::Tcp(addr) => {
             let incoming = TcpIncoming::bind(*addr)
                 .map_err(|e| anyhow::anyhow!("cannot listen on {addr}: {e}"))?;
             let local = incoming.local_addr()?;
             announce(&format!("{scheme}://{local}"));
-            run(router, incoming, &reporter, grace).await?;
+            run(router, incoming, &reporter, grace, shutdown).await?;
         }
         #[cfg(unix)]
         Listen::Unix(path) => {
@@ -273,7 +276,7 @@ async fn serve(args: Args) -> anyhow::Result<()> {
             let (listener, _socket) = listen::bind_unix(path)?;
             announce(&format!("unix:{}", path.display()));
             let incoming = tokio_stream::wrappers::UnixListenerStream::new(listener);
-            run(router, incoming, &reporter, grace).await?;
+            run(router, incoming, &reporter, grace, shutdown).await?;
         }
         #[cfg(not(unix))]
         Listen::Unix(_) => anyhow::bail!("unix: sockets need a Unix system"),
@@ -295,6 +298,7 @@ async fn run<I, IO, IE>(
     incoming: I,
     reporter: &tonic_health::server::HealthReporter,
     grace: Duration,
+    mut shutdown: Shutdown,
 ) -> anyhow::Result<()>
 where
     I: Stream<Item = Result<IO, IE>>,
@@ -308,7 +312,7 @@ where
     tokio::pin!(server);
     tokio::select! {
         r = &mut server => return r.context("server"),
-        _ = shutdown_signal() => {}
+        _ = shutdown.wait() => {}
     }
     info!(
         "shutting down: no new calls; running ones get {} s",
@@ -329,26 +333,4 @@ fn reflection_builder() -> tonic_reflection::server::Builder<'static> {
     tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(polycube_api::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
-}
-
-/// SIGTERM or Ctrl-C.
-async fn shutdown_signal() {
-    let ctrl_c = tokio::signal::ctrl_c();
-    #[cfg(unix)]
-    {
-        let mut term =
-            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-                Ok(s) => s,
-                Err(_) => {
-                    let _ = ctrl_c.await;
-                    return;
-                }
-            };
-        tokio::select! {
-            _ = ctrl_c => {}
-            _ = term.recv() => {}
-        }
-    }
-    #[cfg(not(unix))]
-    let _ = ctrl_c.await;
 }
