@@ -142,6 +142,17 @@ struct Scratch {
 /// Levels stop once a level has at most this many nodes; it is factored.
 pub const COARSEST_NODES: usize = 400;
 
+const COARSEST_MATRIX: &str = "coarsest multigrid matrix";
+
+/// What a rebuild on the same graph keeps: the tet numbering, the aggregates
+/// per level, and the coarsest factor, whose ordering and symbolic factor
+/// serve again while the aggregates (hence the coarsest pattern) do.
+struct Structure<'a> {
+    order: Vec<usize>,
+    aggregates: Vec<(Vec<usize>, usize)>,
+    coarse: &'a CholeskyFactor,
+}
+
 impl Multigrid {
     /// Builds the hierarchy of the symmetric positive definite `fine`.
     pub fn new(fine: FineMatrix) -> Result<Self, StageError> {
@@ -151,26 +162,26 @@ impl Multigrid {
     /// A new hierarchy for `fine`, a matrix on the same graph as this one's
     /// (only the diagonal blocks differ, as when constraints change): it
     /// reuses the numbering and the aggregates, which depend on the graph
-    /// alone, and builds everything else anew. Falls back to
+    /// alone, and with them the sparsity pattern of the coarsest matrix and
+    /// so its ordering and symbolic factor, and computes every value anew
+    /// (the same values as a new hierarchy with these aggregates). Falls back to
     /// [`Multigrid::new`] for another graph.
     pub fn rebuild(&self, fine: FineMatrix) -> Result<Self, StageError> {
         if fine.offsets != self.input_offsets {
             return Self::new(fine);
         }
-        let structure = (
-            self.order.clone(),
-            self.levels.iter().map(|l| l.aggregates.clone()).collect(),
-        );
+        let structure = Structure {
+            order: self.order.clone(),
+            aggregates: self.levels.iter().map(|l| l.aggregates.clone()).collect(),
+            coarse: &self.coarse,
+        };
         Self::build(fine, Some(structure))
     }
 
-    fn build(
-        fine: FineMatrix,
-        structure: Option<(Vec<usize>, Vec<(Vec<usize>, usize)>)>,
-    ) -> Result<Self, StageError> {
-        let (order, known) = match structure {
-            Some((order, aggregates)) => (order, Some(aggregates)),
-            None => (breadth_first_order(&fine), None),
+    fn build(fine: FineMatrix, structure: Option<Structure<'_>>) -> Result<Self, StageError> {
+        let (order, known, previous) = match structure {
+            Some(s) => (s.order, Some(s.aggregates), Some(s.coarse)),
+            None => (breadth_first_order(&fine), None, None),
         };
         let mut position = vec![0; order.len()];
         for (i, &old) in order.iter().enumerate() {
@@ -249,11 +260,11 @@ impl Multigrid {
             current = Operator::Blocks(coarse);
             weight = coarse_weight;
         }
-        let coarse = CholeskyFactor::from_lower(
-            4 * current.rows(),
-            &current.lower_entries(),
-            "coarsest multigrid matrix",
-        )?;
+        let (n, entries) = (4 * current.rows(), current.lower_entries());
+        let coarse = match previous {
+            Some(f) => f.refactor(n, &entries, COARSEST_MATRIX)?,
+            None => CholeskyFactor::from_lower(n, &entries, COARSEST_MATRIX)?,
+        };
         let scratch = levels
             .iter()
             .map(|l| {
@@ -345,10 +356,10 @@ impl Multigrid {
                 }
             }
         }
-        self.coarse = CholeskyFactor::from_lower(
+        self.coarse = self.coarse.refactor(
             4 * self.coarsest.rows(),
             &self.coarsest.lower_entries(),
-            "coarsest multigrid matrix",
+            COARSEST_MATRIX,
         )?;
         Ok(true)
     }

@@ -104,3 +104,31 @@ fn updating_the_finest_matrix_keeps_every_level_a_galerkin_product() {
     let different = FieldSystem::new(&other, &alignments(&other_mesh, 2), 10.0);
     assert!(!mg.update_fine(&different.fine_matrix(shift)).unwrap());
 }
+
+#[test]
+fn a_rebuild_reuses_the_coarsest_pattern_and_equals_a_new_hierarchy() {
+    let mesh = cube_mesh(6);
+    let graph = FieldGraph::new(&mesh, None);
+    let before = FieldSystem::new(&graph, &alignments(&mesh, 7), 10.0);
+    let after = FieldSystem::new(&graph, &alignments(&mesh, 2), 10.0);
+    let shift = 1e-6 * before.norm_bound();
+    let mg = Multigrid::new(before.fine_matrix(shift)).unwrap();
+    let rebuilt = mg.rebuild(after.fine_matrix(shift)).unwrap();
+    assert!(rebuilt.coarse.shares_pattern(&mg.coarse));
+    let fresh = Multigrid::new(after.fine_matrix(shift)).unwrap();
+    assert!(!fresh.coarse.shares_pattern(&mg.coarse));
+    let n = after.dimension();
+    let u: Vec<f64> = (0..n)
+        .map(|i| ((i * 7919) % 101) as f64 / 50.0 - 1.0)
+        .collect();
+    let (mut x, mut y) = (vec![0.0; n], vec![0.0; n]);
+    rebuilt.apply(&u, &mut x);
+    fresh.apply(&u, &mut y);
+    assert_eq!(x, y);
+    // Another graph gets its own pattern.
+    let other_mesh = cube_mesh(5);
+    let other = FieldGraph::new(&other_mesh, None);
+    let different = FieldSystem::new(&other, &alignments(&other_mesh, 2), 10.0);
+    let elsewhere = mg.rebuild(different.fine_matrix(shift)).unwrap();
+    assert!(!elsewhere.coarse.shares_pattern(&mg.coarse));
+}
