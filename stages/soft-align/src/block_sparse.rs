@@ -190,23 +190,12 @@ impl BlockMatrix {
         offsets.push(0);
         let mut indices: Vec<usize> = Vec::with_capacity(2 * self.indices.len());
         let mut blocks: Vec<Block> = Vec::with_capacity(2 * self.indices.len());
+        let rows = |m: usize| {
+            let range = other.offsets[m]..other.offsets[m + 1];
+            (&other.indices[range.clone()], &other.blocks[range])
+        };
         for i in 0..self.rows() {
-            let start = indices.len();
-            for k in self.offsets[i]..self.offsets[i + 1] {
-                let m = self.indices[k];
-                let a = &self.blocks[k];
-                for l in other.offsets[m]..other.offsets[m + 1] {
-                    let j = other.indices[l];
-                    let at = slot[j];
-                    if at == usize::MAX || at < start {
-                        slot[j] = indices.len();
-                        indices.push(j);
-                        blocks.push(block_mul(a, &other.blocks[l]));
-                    } else {
-                        block_mul_acc(a, &other.blocks[l], &mut blocks[at]);
-                    }
-                }
-            }
+            self.push_product_row(i, rows, &mut slot, &mut indices, &mut blocks);
             offsets.push(indices.len());
         }
         BlockMatrix {
@@ -214,6 +203,34 @@ impl BlockMatrix {
             offsets,
             indices,
             blocks,
+        }
+    }
+
+    /// Appends row `i` of `A B` to `indices` / `blocks`, `B` given by its
+    /// rows (columns and blocks); `indices` and `blocks` only ever grow
+    /// while `slot` (one entry per column of `B`) is in use.
+    pub(crate) fn push_product_row<'b>(
+        &self,
+        i: usize,
+        other: impl Fn(usize) -> (&'b [usize], &'b [Block]),
+        slot: &mut [usize],
+        indices: &mut Vec<usize>,
+        blocks: &mut Vec<Block>,
+    ) {
+        let start = indices.len();
+        for k in self.offsets[i]..self.offsets[i + 1] {
+            let a = &self.blocks[k];
+            let (columns, row) = other(self.indices[k]);
+            for (&j, b) in columns.iter().zip(row) {
+                let at = slot[j];
+                if at == usize::MAX || at < start || indices[at] != j {
+                    slot[j] = indices.len();
+                    indices.push(j);
+                    blocks.push(block_mul(a, b));
+                } else {
+                    block_mul_acc(a, b, &mut blocks[at]);
+                }
+            }
         }
     }
 

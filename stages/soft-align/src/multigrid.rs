@@ -98,6 +98,9 @@ struct Level {
     r: BlockMatrix,
     /// On the finest level, `p` and `r` applied without their blocks.
     transfer: Option<FineTransfer>,
+    /// On the finest level, `r a p` before symmetrizing, which a rebuild
+    /// updates row by row.
+    galerkin: Option<BlockMatrix>,
 }
 
 impl Level {
@@ -121,8 +124,9 @@ impl Level {
 pub struct Multigrid {
     /// `order[i]`: the tet numbered `i` inside the hierarchy.
     order: Vec<usize>,
-    /// The input graph's offsets, to recognise an update of the same graph.
-    input_offsets: Vec<usize>,
+    /// The input graph's offsets and neighbours, to recognise an update of
+    /// the same graph.
+    input: (Vec<usize>, Vec<usize>),
     levels: Vec<Level>,
     /// The coarsest matrix and its factor.
     coarsest: Operator,
@@ -159,25 +163,6 @@ impl Multigrid {
         Self::build(fine, None)
     }
 
-    /// A new hierarchy for `fine`, a matrix on the same graph as this one's
-    /// (only the diagonal blocks differ, as when constraints change): it
-    /// reuses the numbering and the aggregates, which depend on the graph
-    /// alone, and with them the sparsity pattern of the coarsest matrix and
-    /// so its ordering and symbolic factor, and computes every value anew
-    /// (the same values as a new hierarchy with these aggregates). Falls back to
-    /// [`Multigrid::new`] for another graph.
-    pub fn rebuild(&self, fine: FineMatrix) -> Result<Self, StageError> {
-        if fine.offsets != self.input_offsets {
-            return Self::new(fine);
-        }
-        let structure = Structure {
-            order: self.order.clone(),
-            aggregates: self.levels.iter().map(|l| l.aggregates.clone()).collect(),
-            coarse: &self.coarse,
-        };
-        Self::build(fine, Some(structure))
-    }
-
     fn build(fine: FineMatrix, structure: Option<Structure<'_>>) -> Result<Self, StageError> {
         let (order, known, previous) = match structure {
             Some(s) => (s.order, Some(s.aggregates), Some(s.coarse)),
@@ -187,80 +172,26 @@ impl Multigrid {
         for (i, &old) in order.iter().enumerate() {
             position[old] = i;
         }
-        let input_offsets = fine.offsets.clone();
+        let input = (fine.offsets.clone(), fine.neighbors.clone());
         let fine = fine.permuted(&order, &position);
-        let mut levels = Vec::new();
-        let mut current = Operator::Fine(fine);
         // Weight of the near-null vectors (constants) per node.
-        let mut weight = vec![1.0; current.rows()];
-        while current.rows() > COARSEST_NODES {
-            // On the tet graph (degree 4) plain aggregates hold about 7
-            // tets; aggregating within two steps gives about 20, which
-            // measured 1.6x faster preconditioned solves at 50K tets (a
-            // cycle 2x cheaper, 30% more iterations).
-            let (of, count) = match known.as_ref().and_then(|k| k.get(levels.len())) {
-                Some(a) => a.clone(),
-                None if levels.is_empty() => aggregate(&squared(&current.graph())),
-                None => aggregate(&current.graph()),
-            };
-            if count * 10 > current.rows() * 9 {
-                // Aggregation stalled (a graph without edges): stop here.
-                break;
-            }
-            let mut coarse_weight = vec![0.0; count];
-            for (i, &g) in of.iter().enumerate() {
-                coarse_weight[g] += weight[i] * weight[i];
-            }
-            coarse_weight.iter_mut().for_each(|w| *w = f64::sqrt(*w));
-            let tentative = BlockMatrix {
-                cols: count,
-                offsets: (0..=of.len()).collect(),
-                indices: of.clone(),
-                blocks: of
-                    .iter()
-                    .enumerate()
-                    .map(|(i, &g)| scaled_identity(weight[i] / coarse_weight[g]))
-                    .collect(),
-            };
-            let inverses: Vec<Block> = current.diagonal().iter().map(invert_block).collect();
-            // P = (I - omega D^-1 A) P_tent.
-            let mut p = current.multiply(&tentative);
-            for i in 0..p.rows() {
-                let d = inverses[i];
-                for k in p.offsets[i]..p.offsets[i + 1] {
-                    let mut b = crate::block_sparse::block_mul(&d, &p.blocks[k]);
-                    b.iter_mut().for_each(|v| *v *= -PROLONGATION_DAMPING);
-                    if p.indices[k] == of[i] {
-                        let s = weight[i] / coarse_weight[of[i]];
-                        for c in 0..4 {
-                            b[5 * c] += s;
-                        }
-                    }
-                    p.blocks[k] = b;
-                }
-            }
-            let r = p.transpose();
-            let mut coarse = r.multiply(&current.multiply(&p));
-            coarse.symmetrize();
-            let transfer = matches!(current, Operator::Fine(_)).then(|| FineTransfer {
-                aggregate: of.clone(),
-                weight: (0..of.len())
-                    .map(|i| weight[i] / coarse_weight[of[i]])
-                    .collect(),
-                inverses: inverses.clone(),
-            });
-            levels.push(Level {
-                aggregates: (of.clone(), count),
-                a: current,
-                inverses,
-                p,
-                r,
-                transfer,
-            });
-            current = Operator::Blocks(coarse);
-            weight = coarse_weight;
-        }
-        let (n, entries) = (4 * current.rows(), current.lower_entries());
+        let weight = vec![1.0; fine.rows()];
+        let mut levels = Vec::new();
+        let coarsest = coarsen(&mut levels, Operator::Fine(fine), weight, known.as_deref());
+        Self::finish(order, input, levels, coarsest, previous)
+    }
+
+    /// The hierarchy of `levels` above `coarsest`, which is factored anew
+    /// (with the ordering and symbolic factor of `previous` when its
+    /// pattern is the same).
+    fn finish(
+        order: Vec<usize>,
+        input: (Vec<usize>, Vec<usize>),
+        levels: Vec<Level>,
+        coarsest: Operator,
+        previous: Option<&CholeskyFactor>,
+    ) -> Result<Self, StageError> {
+        let (n, entries) = (4 * coarsest.rows(), coarsest.lower_entries());
         let coarse = match previous {
             Some(f) => f.refactor(n, &entries, COARSEST_MATRIX)?,
             None => CholeskyFactor::from_lower(n, &entries, COARSEST_MATRIX)?,
@@ -272,16 +203,15 @@ impl Multigrid {
                 [vec![0.0; n], vec![0.0; n], vec![0.0; n]]
             })
             .collect();
-        let coarse_rhs = vec![0.0; 4 * current.rows()];
         Ok(Multigrid {
             order,
-            input_offsets,
+            input,
             levels,
-            coarsest: current,
+            coarsest,
             coarse,
             scratch: std::cell::RefCell::new(Scratch {
                 levels: scratch,
-                coarse: coarse_rhs,
+                coarse: vec![0.0; n],
             }),
         })
     }
@@ -304,7 +234,7 @@ impl Multigrid {
             let Operator::Fine(f) = a else {
                 return Ok(false);
             };
-            if self.input_offsets != fine.offsets {
+            if self.input.0 != fine.offsets || self.input.1 != fine.neighbors {
                 return Ok(false);
             }
             for (t, &source) in self.order.iter().enumerate() {
@@ -459,6 +389,111 @@ impl Multigrid {
     }
 }
 
+/// Adds levels to `levels` from `current` (with near-null weights
+/// `weight`) until a level is small enough to factor, and returns that
+/// one. `known` holds the aggregates of every level, if known; level `l`
+/// is aggregated anew otherwise.
+fn coarsen(
+    levels: &mut Vec<Level>,
+    mut current: Operator,
+    mut weight: Vec<f64>,
+    known: Option<&[(Vec<usize>, usize)]>,
+) -> Operator {
+    while current.rows() > COARSEST_NODES {
+        // On the tet graph (degree 4) plain aggregates hold about 7
+        // tets; aggregating within two steps gives about 20, which
+        // measured 1.6x faster preconditioned solves at 50K tets (a
+        // cycle 2x cheaper, 30% more iterations).
+        let (of, count) = match known.and_then(|k| k.get(levels.len())) {
+            Some(a) => a.clone(),
+            None if levels.is_empty() => aggregate(&squared(&current.graph())),
+            None => aggregate(&current.graph()),
+        };
+        if count * 10 > current.rows() * 9 {
+            // Aggregation stalled (a graph without edges): stop here.
+            break;
+        }
+        let coarse_weight = coarse_weights(&of, count, &weight);
+        let scale: Vec<f64> = (0..of.len())
+            .map(|i| weight[i] / coarse_weight[of[i]])
+            .collect();
+        let tentative = tentative_prolongation(&of, count, &scale);
+        let inverses: Vec<Block> = current.diagonal().iter().map(invert_block).collect();
+        // P = (I - omega D^-1 A) P_tent.
+        let mut p = current.multiply(&tentative);
+        for i in 0..p.rows() {
+            let range = p.offsets[i]..p.offsets[i + 1];
+            let own = (of[i], scale[i]);
+            smooth_row(
+                &mut p.blocks[range.clone()],
+                &p.indices[range],
+                &inverses[i],
+                own,
+            );
+        }
+        let r = p.transpose();
+        let mut coarse = r.multiply(&current.multiply(&p));
+        let fine = matches!(current, Operator::Fine(_));
+        let galerkin = fine.then(|| coarse.clone());
+        coarse.symmetrize();
+        let transfer = fine.then(|| FineTransfer {
+            aggregate: of.clone(),
+            weight: scale,
+            inverses: inverses.clone(),
+        });
+        levels.push(Level {
+            aggregates: (of, count),
+            a: current,
+            inverses,
+            p,
+            r,
+            transfer,
+            galerkin,
+        });
+        current = Operator::Blocks(coarse);
+        weight = coarse_weight;
+    }
+    current
+}
+
+/// The near-null weights of the aggregates `of` (`count` of them) of nodes
+/// weighted `weight`: the norm of their nodes' weights.
+fn coarse_weights(of: &[usize], count: usize, weight: &[f64]) -> Vec<f64> {
+    let mut coarse_weight = vec![0.0; count];
+    for (i, &g) in of.iter().enumerate() {
+        coarse_weight[g] += weight[i] * weight[i];
+    }
+    coarse_weight.iter_mut().for_each(|w| *w = f64::sqrt(*w));
+    coarse_weight
+}
+
+/// The tentative prolongation: node i's weight `scale[i]` times the
+/// identity, in the column of its aggregate `of[i]`.
+fn tentative_prolongation(of: &[usize], count: usize, scale: &[f64]) -> BlockMatrix {
+    BlockMatrix {
+        cols: count,
+        offsets: (0..=of.len()).collect(),
+        indices: of.to_vec(),
+        blocks: scale.iter().map(|&s| scaled_identity(s)).collect(),
+    }
+}
+
+/// Turns row i of `A P_tent` (`blocks` in columns `columns`) into row i of
+/// `P = (I - omega D^-1 A) P_tent`, given `D_i^-1` and `own`: i's aggregate
+/// and tentative weight.
+fn smooth_row(blocks: &mut [Block], columns: &[usize], inverse: &Block, own: (usize, f64)) {
+    for (b, &c) in blocks.iter_mut().zip(columns) {
+        let mut s = crate::block_sparse::block_mul(inverse, b);
+        s.iter_mut().for_each(|v| *v *= -PROLONGATION_DAMPING);
+        if c == own.0 {
+            for q in 0..4 {
+                s[5 * q] += own.1;
+            }
+        }
+        *b = s;
+    }
+}
+
 /// `P^T D P` for a sparse `D` given as `(row, column, block)` entries,
 /// returned the same way with one entry per position.
 fn galerkin_delta(p: &BlockMatrix, delta: &[(usize, usize, Block)]) -> Vec<(usize, usize, Block)> {
@@ -500,6 +535,9 @@ fn add_prolonged(p: &BlockMatrix, c: &[f64], x: &mut [f64]) {
         }
     }
 }
+
+#[path = "multigrid_rebuild.rs"]
+mod rebuild;
 
 #[cfg(test)]
 #[path = "multigrid_tests.rs"]

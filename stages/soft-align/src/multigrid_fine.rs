@@ -82,36 +82,13 @@ impl FineMatrix {
 
     /// `A B`.
     pub(crate) fn multiply(&self, b: &BlockMatrix) -> BlockMatrix {
-        // Row i of A B is D_i B_i minus the rows of B of i's neighbours,
-        // accumulated per column through a slot table.
         let mut slot = vec![usize::MAX; b.cols];
         let mut offsets = Vec::with_capacity(self.rows() + 1);
         offsets.push(0);
         let mut indices: Vec<usize> = Vec::with_capacity(3 * b.indices.len());
         let mut blocks: Vec<Block> = Vec::with_capacity(3 * b.indices.len());
         for i in 0..self.rows() {
-            let start = indices.len();
-            for k in b.offsets[i]..b.offsets[i + 1] {
-                slot[b.indices[k]] = indices.len();
-                indices.push(b.indices[k]);
-                blocks.push(block_mul(&self.diagonal[i], &b.blocks[k]));
-            }
-            for &j in self.neighbors(i) {
-                for k in b.offsets[j]..b.offsets[j + 1] {
-                    let c = b.indices[k];
-                    let at = slot[c];
-                    if at == usize::MAX || at < start || indices[at] != c {
-                        slot[c] = indices.len();
-                        indices.push(c);
-                        blocks.push(b.blocks[k].map(|v| -v));
-                    } else {
-                        let dst = &mut blocks[at];
-                        for q in 0..16 {
-                            dst[q] -= b.blocks[k][q];
-                        }
-                    }
-                }
-            }
+            self.push_product_row(i, b, &mut slot, &mut indices, &mut blocks);
             offsets.push(indices.len());
         }
         BlockMatrix {
@@ -119,6 +96,42 @@ impl FineMatrix {
             offsets,
             indices,
             blocks,
+        }
+    }
+
+    /// Appends row `i` of `A B` to `indices` / `blocks`, which only ever
+    /// grow while `slot` (one entry per column of `B`) is in use: row i is
+    /// `D_i B_i` minus the rows of B of i's neighbours, accumulated per
+    /// column through the slot table, columns in first-touch order.
+    pub(crate) fn push_product_row(
+        &self,
+        i: usize,
+        b: &BlockMatrix,
+        slot: &mut [usize],
+        indices: &mut Vec<usize>,
+        blocks: &mut Vec<Block>,
+    ) {
+        let start = indices.len();
+        for k in b.offsets[i]..b.offsets[i + 1] {
+            slot[b.indices[k]] = indices.len();
+            indices.push(b.indices[k]);
+            blocks.push(block_mul(&self.diagonal[i], &b.blocks[k]));
+        }
+        for &j in self.neighbors(i) {
+            for k in b.offsets[j]..b.offsets[j + 1] {
+                let c = b.indices[k];
+                let at = slot[c];
+                if at == usize::MAX || at < start || indices[at] != c {
+                    slot[c] = indices.len();
+                    indices.push(c);
+                    blocks.push(b.blocks[k].map(|v| -v));
+                } else {
+                    let dst = &mut blocks[at];
+                    for q in 0..16 {
+                        dst[q] -= b.blocks[k][q];
+                    }
+                }
+            }
         }
     }
 

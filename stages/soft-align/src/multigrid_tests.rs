@@ -105,30 +105,43 @@ fn updating_the_finest_matrix_keeps_every_level_a_galerkin_product() {
     assert!(!mg.update_fine(&different.fine_matrix(shift)).unwrap());
 }
 
-#[test]
-fn a_rebuild_reuses_the_coarsest_pattern_and_equals_a_new_hierarchy() {
-    let mesh = cube_mesh(6);
-    let graph = FieldGraph::new(&mesh, None);
-    let before = FieldSystem::new(&graph, &alignments(&mesh, 7), 10.0);
-    let after = FieldSystem::new(&graph, &alignments(&mesh, 2), 10.0);
-    let shift = 1e-6 * before.norm_bound();
-    let mg = Multigrid::new(before.fine_matrix(shift)).unwrap();
-    let rebuilt = mg.rebuild(after.fine_matrix(shift)).unwrap();
-    assert!(rebuilt.coarse.shares_pattern(&mg.coarse));
-    let fresh = Multigrid::new(after.fine_matrix(shift)).unwrap();
-    assert!(!fresh.coarse.shares_pattern(&mg.coarse));
-    let n = after.dimension();
+/// `B u` for a fixed `u`.
+fn cycle_of(mg: &Multigrid, n: usize) -> Vec<f64> {
     let u: Vec<f64> = (0..n)
         .map(|i| ((i * 7919) % 101) as f64 / 50.0 - 1.0)
         .collect();
-    let (mut x, mut y) = (vec![0.0; n], vec![0.0; n]);
-    rebuilt.apply(&u, &mut x);
-    fresh.apply(&u, &mut y);
-    assert_eq!(x, y);
-    // Another graph gets its own pattern.
+    let mut x = vec![0.0; n];
+    mg.apply(&u, &mut x);
+    x
+}
+
+#[test]
+fn a_rebuild_equals_a_new_hierarchy_bit_for_bit() {
+    // Large enough for two coarse levels (about 10K tets).
+    let mesh = cube_mesh(12);
+    let graph = FieldGraph::new(&mesh, None);
+    let system = |every| FieldSystem::new(&graph, &alignments(&mesh, every), 10.0);
+    let shift = 1e-6 * system(1).norm_bound();
+    let mut mg = Multigrid::new(system(50).fine_matrix(shift)).unwrap();
+    assert!(mg.depth() >= 3, "depth {}", mg.depth());
+    // More constraints, the same ones again, then fewer.
+    for every in [9, 4, 4, 1, 3] {
+        let before = mg.coarse.clone();
+        let fine = system(every).fine_matrix(shift);
+        mg = mg.rebuild(fine.clone()).unwrap();
+        assert!(mg.coarse.shares_pattern(&before));
+        let fresh = Multigrid::new(fine).unwrap();
+        assert!(!fresh.coarse.shares_pattern(&before));
+        let n = 4 * graph.tets();
+        assert_eq!(cycle_of(&mg, n), cycle_of(&fresh, n), "every {every}");
+        assert_eq!(mg.sizes(), fresh.sizes());
+    }
+    // Another graph gets its own hierarchy.
     let other_mesh = cube_mesh(5);
     let other = FieldGraph::new(&other_mesh, None);
     let different = FieldSystem::new(&other, &alignments(&other_mesh, 2), 10.0);
+    let before = mg.coarse.clone();
     let elsewhere = mg.rebuild(different.fine_matrix(shift)).unwrap();
-    assert!(!elsewhere.coarse.shares_pattern(&mg.coarse));
+    assert!(!elsewhere.coarse.shares_pattern(&before));
+    assert_eq!(elsewhere.fine_matrix().rows(), other.tets());
 }

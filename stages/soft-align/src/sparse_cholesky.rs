@@ -32,6 +32,7 @@ struct Pattern {
 }
 
 /// The factor of an n x n SPD matrix.
+#[derive(Clone)]
 pub struct CholeskyFactor {
     n: usize,
     pattern: Arc<Pattern>,

@@ -81,8 +81,9 @@ pub struct RoundingParams {
     /// inner solve stops early.
     pub inner_tolerance: f64,
     /// Multigrid: reuse a hierarchy (with its finest matrix updated) for up
-    /// to this many solves (1: rebuild every solve, keeping only its
-    /// numbering and aggregates). Measured on `knot-50k` and `torus-50k`:
+    /// to this many solves (1: rebuild every solve, exactly, keeping its
+    /// numbering, aggregates and the finest level's rows that the changed
+    /// constraints do not reach; see [`crate::multigrid`]). Measured on `knot-50k` and `torus-50k`:
     /// reuse over 5 solves needs 1.7-1.9x the unit iterations of rebuilding
     /// every solve, which costs more than the builds it saves.
     pub refactor_every: usize,
