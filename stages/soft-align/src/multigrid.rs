@@ -258,6 +258,11 @@ impl Multigrid {
         if delta.is_empty() {
             return Ok(true);
         }
+        // The prolongations stay those of the earlier matrix, so the finest
+        // level no longer matches what a rebuild updates row by row.
+        if let Some(level) = self.levels.first_mut() {
+            level.galerkin = None;
+        }
         for l in 0..self.levels.len() {
             delta = galerkin_delta(&self.levels[l].p, &delta);
             let (a, inverses) = match self.levels.get_mut(l + 1) {

@@ -73,8 +73,11 @@ impl Multigrid {
                 "a coarse multigrid level is not a block matrix".into(),
             ));
         };
-        let level = &self.levels[0];
-        let galerkin = level.galerkin.as_ref().expect("checked above");
+        let Some(galerkin) = self.levels[0].galerkin.as_ref() else {
+            return Err(StageError::Failed(
+                "the finest multigrid level lost its Galerkin product".into(),
+            ));
+        };
         for (i, j) in symmetrized_pairs(galerkin, &dirty) {
             set_symmetrized(&mut first, galerkin, i, j);
         }

@@ -136,6 +136,14 @@ fn a_rebuild_equals_a_new_hierarchy_bit_for_bit() {
         assert_eq!(cycle_of(&mg, n), cycle_of(&fresh, n), "every {every}");
         assert_eq!(mg.sizes(), fresh.sizes());
     }
+    // After an update in place (stale prolongations) a rebuild is still a
+    // new hierarchy's equal.
+    assert!(mg.update_fine(&system(6).fine_matrix(shift)).unwrap());
+    let fine = system(2).fine_matrix(shift);
+    mg = mg.rebuild(fine.clone()).unwrap();
+    let fresh = Multigrid::new(fine).unwrap();
+    let n = 4 * graph.tets();
+    assert_eq!(cycle_of(&mg, n), cycle_of(&fresh, n));
     // Another graph gets its own hierarchy.
     let other_mesh = cube_mesh(5);
     let other = FieldGraph::new(&other_mesh, None);
