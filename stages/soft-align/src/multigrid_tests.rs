@@ -104,3 +104,52 @@ fn updating_the_finest_matrix_keeps_every_level_a_galerkin_product() {
     let different = FieldSystem::new(&other, &alignments(&other_mesh, 2), 10.0);
     assert!(!mg.update_fine(&different.fine_matrix(shift)).unwrap());
 }
+
+/// `B u` for a fixed `u`.
+fn cycle_of(mg: &Multigrid, n: usize) -> Vec<f64> {
+    let u: Vec<f64> = (0..n)
+        .map(|i| ((i * 7919) % 101) as f64 / 50.0 - 1.0)
+        .collect();
+    let mut x = vec![0.0; n];
+    mg.apply(&u, &mut x);
+    x
+}
+
+#[test]
+fn a_rebuild_equals_a_new_hierarchy_bit_for_bit() {
+    // Large enough for two coarse levels (about 10K tets).
+    let mesh = cube_mesh(12);
+    let graph = FieldGraph::new(&mesh, None);
+    let system = |every| FieldSystem::new(&graph, &alignments(&mesh, every), 10.0);
+    let shift = 1e-6 * system(1).norm_bound();
+    let mut mg = Multigrid::new(system(50).fine_matrix(shift)).unwrap();
+    assert!(mg.depth() >= 3, "depth {}", mg.depth());
+    // More constraints, the same ones again, then fewer.
+    for every in [9, 4, 4, 1, 3] {
+        let before = mg.coarse.clone();
+        let fine = system(every).fine_matrix(shift);
+        mg = mg.rebuild(fine.clone()).unwrap();
+        assert!(mg.coarse.shares_pattern(&before));
+        let fresh = Multigrid::new(fine).unwrap();
+        assert!(!fresh.coarse.shares_pattern(&before));
+        let n = 4 * graph.tets();
+        assert_eq!(cycle_of(&mg, n), cycle_of(&fresh, n), "every {every}");
+        assert_eq!(mg.sizes(), fresh.sizes());
+    }
+    // After an update in place (stale prolongations) a rebuild is still a
+    // new hierarchy's equal.
+    assert!(mg.update_fine(&system(6).fine_matrix(shift)).unwrap());
+    let fine = system(2).fine_matrix(shift);
+    mg = mg.rebuild(fine.clone()).unwrap();
+    let fresh = Multigrid::new(fine).unwrap();
+    let n = 4 * graph.tets();
+    assert_eq!(cycle_of(&mg, n), cycle_of(&fresh, n));
+    // Another graph gets its own hierarchy.
+    let other_mesh = cube_mesh(5);
+    let other = FieldGraph::new(&other_mesh, None);
+    let different = FieldSystem::new(&other, &alignments(&other_mesh, 2), 10.0);
+    let before = mg.coarse.clone();
+    let elsewhere = mg.rebuild(different.fine_matrix(shift)).unwrap();
+    assert!(!elsewhere.coarse.shares_pattern(&before));
+    assert_eq!(elsewhere.fine_matrix().rows(), other.tets());
+}
