@@ -189,6 +189,14 @@ pub fn tet_scaled_jacobian(p: &[Vec3; 4]) -> f64 {
 mod tests {
     use super::*;
 
+    /// A pseudo-random number in [-0.5, 0.5) (a linear congruential step).
+    fn uniform(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+
     /// The scaled Jacobian as defined, every frame's lengths measured anew.
     fn scaled_jacobian_by_definition(p: &[Vec3; 8]) -> f64 {
         let unit_det = |[a, b, c]: [Vec3; 3]| {
@@ -208,12 +216,7 @@ mod tests {
     #[test]
     fn a_moving_corner_gives_the_whole_scaled_jacobian_bit_for_bit() {
         let mut seed = 777u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = || uniform(&mut seed);
         for trial in 0..400 {
             let before = unit_cube().map(|c| c + Vec3::new(next(), next(), next()) * 0.5);
             let k = trial % 8;
@@ -237,12 +240,7 @@ mod tests {
             }
         }
         let mut seed = 12345u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = || uniform(&mut seed);
         for _ in 0..500 {
             let p = unit_cube().map(|c| c + Vec3::new(next(), next(), next()) * 0.6);
             assert_eq!(
