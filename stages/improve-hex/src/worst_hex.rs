@@ -561,12 +561,7 @@ mod tests {
         // Pseudo-random interior jitter on a 4^3 grid.
         let mut hex = grid([4, 4, 4], 1.0);
         let mut state = 12345u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut next = || polycube_testkit::uniform(&mut state) - 0.5;
         for z in 1..4 {
             for y in 1..4 {
                 for x in 1..4 {

@@ -189,7 +189,9 @@ pub fn tet_scaled_jacobian(p: &[Vec3; 4]) -> f64 {
 mod tests {
     use super::*;
 
-    /// A pseudo-random number in [-0.5, 0.5) (a linear congruential step).
+    /// A pseudo-random number in [-0.5, 0.5) (a linear congruential step;
+    /// `polycube_testkit::uniform` minus 0.5, which this crate cannot use:
+    /// the test kit depends on it).
     fn uniform(seed: &mut u64) -> f64 {
         *seed = seed
             .wrapping_mul(6364136223846793005)

@@ -369,6 +369,7 @@ pub fn scaled_identity(s: f64) -> Block {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use polycube_testkit::uniform;
 
     fn dense(m: &BlockMatrix) -> nalgebra::DMatrix<f64> {
         let mut d = nalgebra::DMatrix::zeros(4 * m.rows(), 4 * m.cols);
@@ -387,12 +388,7 @@ mod tests {
 
     fn sample(rows: usize, cols: usize, seed: u64) -> BlockMatrix {
         let mut s = seed;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 33) as f64 / (1u64 << 31) as f64) - 0.5
-        };
+        let mut next = || uniform(&mut s) - 0.5;
         let rows_v = (0..rows)
             .map(|i| {
                 (0..cols)
@@ -412,12 +408,7 @@ mod tests {
     fn the_product_equals_the_row_loop() {
         let rows = 7185;
         let mut s = 7u64;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 33) as f64 / (1u64 << 31) as f64) - 0.5
-        };
+        let mut next = || uniform(&mut s) - 0.5;
         let entries = (0..rows)
             .map(|i| {
                 [i, (i * 7 + 3) % rows, (i * 31 + 11) % rows]

@@ -157,12 +157,7 @@ pub fn aligning(n: &Vec3, axis: Axis, alpha: f64) -> Quat {
 mod tests {
     use super::*;
 
-    fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
-    }
+    use polycube_testkit::uniform as lcg;
 
     fn random_unit(seed: &mut u64) -> Vec3 {
         loop {
