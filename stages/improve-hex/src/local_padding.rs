@@ -149,7 +149,7 @@ mod tests {
 
     #[test]
     fn only_the_face_of_a_poor_hex_is_padded_and_the_layer_ends_square() {
-        // A 3 x 3 x 3 block: one corner-free hex on the top face is poor.
+        // A 3 x 3 x 3 block whose middle top hex, touching the top face only, is poor.
         let raw = grid([3, 3, 3], 1.0);
         let quads = hex_boundary(&raw).quads;
         let top = |q: &[usize; 4]| q.iter().all(|&v| raw.positions[v].z > 2.5);
