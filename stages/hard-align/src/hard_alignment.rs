@@ -31,7 +31,7 @@ use polycube_pipeline::{Axis, CubeRotation, Cut, StageError};
 
 use crate::elimination::{AffineUnionFind, Lin, Reduction, reduce};
 use crate::seams::{BoundaryGraph, quaternion_matrix};
-use crate::sparse_solve::Factor;
+use crate::sparse_solve::{Factor, sum_repeated};
 
 /// What a reduced (global) variable stands for.
 #[derive(Debug, Clone, PartialEq)]
@@ -561,7 +561,7 @@ impl AlignmentSystem {
             &rows.row_constant,
             n,
         );
-        let factor = Factor::from_lower(n, &entries)?;
+        let factor = Factor::from_lower(n, entries)?;
         let mut unconstrained = rhs.clone();
         factor.solve_in_place(&mut unconstrained, 1);
         Ok(AlignmentSystem {
@@ -744,8 +744,14 @@ fn choose_pins(
     pins
 }
 
-/// Lower-triangle entries of P^T L P and the right-hand side P^T (G^T V R - L c)
-/// for the slot rows P (with constants c).
+/// Lower-triangle entries of P^T (L x I3) P and the right-hand side
+/// P^T (G^T V R - (L x I3) c) for the slot rows P (with constants c), where L
+/// is the chart's scalar stiffness matrix, the same for every coordinate.
+///
+/// Why L first: assembled per tet and coordinate, the reduced entries are
+/// about 30 per tet before their sum (31M at 1M tets, 0.75 GB); L has 10
+/// per tet, summed to about 8 per chart vertex, and the reduced entries
+/// are then made once per summed entry of L.
 fn assemble(
     mesh: &TetMesh,
     chart: &polycube_pipeline::Chart,
@@ -755,8 +761,9 @@ fn assemble(
     row_constant: &[f64],
     n: usize,
 ) -> (Vec<(usize, usize, f64)>, Vec<f64>) {
-    let mut entries: Vec<(usize, usize, f64)> = Vec::with_capacity(mesh.tet_count() * 30);
+    let mut stiffness: Vec<(usize, usize, f64)> = Vec::with_capacity(mesh.tet_count() * 10);
     let mut rhs = vec![0.0; n];
+    let row = |s: usize| &row_entries[row_start[s]..row_start[s + 1]];
     let p = mesh.positions();
     for (t, tet) in mesh.tets().iter().enumerate() {
         let x = tet.map(|v| p[v]);
@@ -775,26 +782,47 @@ fn assemble(
                 stiff[i][j] = vol * g[i].dot(&g[j]);
             }
         }
+        let vertices = chart.tet_vertices[t];
+        for i in 0..4 {
+            for j in 0..=i {
+                let (a, b) = (vertices[i], vertices[j]);
+                stiffness.push((a.max(b), a.min(b), stiff[i][j]));
+            }
+        }
         for k in 0..3 {
             let rk = r.row(k).transpose();
-            let slots = chart.tet_vertices[t].map(|c| 3 * c + k);
+            let slots = vertices.map(|c| 3 * c + k);
             for i in 0..4 {
                 let load = vol * g[i].dot(&rk)
                     - (0..4)
                         .map(|j| stiff[i][j] * row_constant[slots[j]])
                         .sum::<f64>();
-                let ri = &row_entries[row_start[slots[i]]..row_start[slots[i] + 1]];
-                for &(a, ca) in ri {
+                for &(a, ca) in row(slots[i]) {
                     rhs[a] += ca * load;
                 }
-                for j in 0..4 {
-                    let rj = &row_entries[row_start[slots[j]]..row_start[slots[j] + 1]];
-                    for &(a, ca) in ri {
-                        for &(b, cb) in rj {
-                            if a >= b {
-                                entries.push((a, b, stiff[i][j] * ca * cb));
-                            }
+            }
+        }
+    }
+    sum_repeated(&mut stiffness);
+    stiffness.shrink_to_fit();
+    let mut entries = Vec::with_capacity(3 * stiffness.len());
+    for &(ci, cj, v) in &stiffness {
+        for k in 0..3 {
+            let (si, sj) = (row(3 * ci + k), row(3 * cj + k));
+            for &(a, ca) in si {
+                for &(b, cb) in sj {
+                    let w = v * ca * cb;
+                    if ci == cj {
+                        // A diagonal entry of L: the pair (a, b) and its
+                        // mirror (b, a) both come from it; keep the lower.
+                        if a >= b {
+                            entries.push((a, b, w));
                         }
+                    } else if a == b {
+                        // L_ij and L_ji both land on (a, a).
+                        entries.push((a, a, 2.0 * w));
+                    } else {
+                        entries.push((a.max(b), a.min(b), w));
                     }
                 }
             }
@@ -807,4 +835,120 @@ fn assemble(
 /// the expression of one in terms of the reduced variables' values `g`.
 pub fn evaluate(expression: &[(usize, f64)], g: &[f64]) -> f64 {
     expression.iter().map(|&(j, c)| c * g[j]).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+
+    /// The reduced matrix assembled tet by tet and coordinate by coordinate
+    /// (the definition: every pair of slot terms of every tet), summed.
+    fn assemble_per_tet(
+        mesh: &TetMesh,
+        chart: &polycube_pipeline::Chart,
+        rows: &SlotRows,
+    ) -> BTreeMap<(usize, usize), f64> {
+        let row = |s: usize| &rows.row_entries[rows.row_start[s]..rows.row_start[s + 1]];
+        let p = mesh.positions();
+        let mut sum = BTreeMap::new();
+        for (t, tet) in mesh.tets().iter().enumerate() {
+            let x = tet.map(|v| p[v]);
+            let d = Matrix3::from_columns(&[x[1] - x[0], x[2] - x[0], x[3] - x[0]]);
+            let Some(inv) = d.try_inverse() else { continue };
+            let vol = d.determinant() / 6.0;
+            let mut g = [Vec3::zeros(); 4];
+            for i in 0..3 {
+                g[i + 1] = inv.row(i).transpose();
+            }
+            g[0] = -(g[1] + g[2] + g[3]);
+            for k in 0..3 {
+                let slots = chart.tet_vertices[t].map(|c| 3 * c + k);
+                for i in 0..4 {
+                    for j in 0..4 {
+                        for &(a, ca) in row(slots[i]) {
+                            for &(b, cb) in row(slots[j]) {
+                                if a >= b {
+                                    *sum.entry((a, b)).or_insert(0.0) +=
+                                        vol * g[i].dot(&g[j]) * ca * cb;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        sum
+    }
+
+    #[test]
+    fn the_reduced_matrix_is_the_per_tet_sum() {
+        // The extrinsic torus: cut patches, so slots carry translations and
+        // several terms, and seams rotate coordinates into each other.
+        let Some(state) = crate::tests::extrinsic_state("torus.mesh") else {
+            return;
+        };
+        let result = crate::stage::hard_align(
+            &state,
+            &crate::stage::HardAlignOptions {
+                resolve_field: false,
+                trial_repair: false,
+                ..Default::default()
+            },
+            &|| Ok(()),
+        )
+        .expect("stage II runs");
+        let mesh = state.mesh.mesh();
+        let cut = state.cut.as_deref().expect("a cut");
+        let rotations = &result.rounded.rotations;
+        let graph = BoundaryGraph::build(mesh, Some(cut), rotations).expect("a graph");
+        let patches = crate::patches::find_patches(mesh, cut, &graph, rotations, &result.labels);
+        let quaternions = vec![[1.0, 0.0, 0.0, 0.0]; mesh.tet_count()];
+        let map = cut.chart.identity_map(mesh.positions());
+        let input = AlignmentInput {
+            mesh,
+            cut,
+            labels: &result.labels,
+            patch_of: &patches.patch_of,
+            patch_count: patches.count(),
+            rotations,
+            quaternions: &quaternions,
+            map: &map,
+            graph: &graph,
+        };
+        let mut relations = eliminate(&input);
+        let classes = classify(&input, &mut relations);
+        let reduction = reduce_globals(&classes, cut.patch_count);
+        let rows = slot_rows(&input, &classes, &reduction);
+        let n = rows.locals + reduction.free.len();
+        let several = (0..rows.row_start.len() - 1)
+            .filter(|&s| rows.row_start[s + 1] - rows.row_start[s] > 1)
+            .count();
+        assert!(several > 0, "some slot has several terms");
+        let (mut entries, _) = assemble(
+            mesh,
+            &cut.chart,
+            &quaternions,
+            &rows.row_start,
+            &rows.row_entries,
+            &rows.row_constant,
+            n,
+        );
+        sum_repeated(&mut entries);
+        let want = assemble_per_tet(mesh, &cut.chart, &rows);
+        let scale = want.values().fold(0.0f64, |m, v| m.max(v.abs()));
+        let got: BTreeMap<(usize, usize), f64> =
+            entries.iter().map(|&(r, c, v)| ((r, c), v)).collect();
+        for (key, &w) in &want {
+            let g = got.get(key).copied().unwrap_or(0.0);
+            assert!((g - w).abs() <= 1e-12 * scale, "entry {key:?}: {g} for {w}");
+        }
+        for (key, &g) in &got {
+            assert!(
+                want.contains_key(key) || g.abs() <= 1e-12 * scale,
+                "extra entry {key:?}"
+            );
+        }
+    }
 }

@@ -108,8 +108,10 @@ pub struct HardAlignResult {
     pub map: Vec<Vec3>,
     /// The re-solved field, when the clean-up changed labels and the field was re-solved.
     pub quaternions: Option<Vec<[f64; 4]>>,
-    /// The factored system, for quantization to re-solve.
-    pub system: AlignmentSystem,
+    /// Reduced variables of the aligned system (planes, edge lines, translations).
+    pub reduced_variables: usize,
+    /// Free vertex coordinates of the aligned system.
+    pub free_coordinates: usize,
     /// The patches of the final labels.
     pub patches: Patches,
     /// What the clean-up changed.
@@ -155,8 +157,8 @@ impl HardAlignResult {
                 "rotations": self.transitions.iter().map(|t| t.rotation.index()).collect::<Vec<_>>(),
                 "translations": self.transitions.iter().map(|t| [t.translation.x, t.translation.y, t.translation.z]).collect::<Vec<_>>(),
             },
-            "reduced_variables": self.system.variables().len(),
-            "free_coordinates": self.system.free_coordinates(),
+            "reduced_variables": self.reduced_variables,
+            "free_coordinates": self.free_coordinates,
             "field_resolve": self.resolve_stats.map(|r| serde_json::json!({
                 "setup_s": r.setup_s,
                 "field_s": r.field_s,
@@ -342,13 +344,17 @@ pub fn align(
     let inverted = inverted_tets(mesh, cut, &new_map);
     let validity = crate::label_validity::check(mesh, &graph, &labels, &patches);
     times.alignment = start.elapsed().as_secs_f64();
+    // The system is not kept: its factor is stage II's largest allocation,
+    // and a trial or a fallback attempt after this needs memory of its own
+    // (quantization factors the system again for its variables).
     Ok(HardAlignResult {
         labels,
         transitions,
         rounded,
         map: new_map,
         quaternions: resolved.map(|(q, _)| q),
-        system,
+        reduced_variables: system.variables().len(),
+        free_coordinates: system.free_coordinates(),
         patches,
         cleanup,
         label_repair,

@@ -16,6 +16,11 @@
 //! 15%; the pipeline's count after the Sec. 3 split is the one printed and
 //! fitted). Repair runs with `allow_inverted=true` so every stage is timed;
 //! the `result` line says how many tets stayed inverted.
+//! `SCALING_AS_IS=1` runs each MODEL (a tet mesh, e.g. one saved as below)
+//! as it is, once, without TetGen.
+//! `SCALING_SAVE=DIR` also writes each size's TetGen mesh to
+//! `DIR/MODEL-TETS.mesh` (Medit), so a stage can be profiled on it alone
+//! (`polycube run DIR/MODEL-TETS.mesh ...`) without filling the solid again.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -68,10 +73,15 @@ fn main() {
     if models.is_empty() {
         models.push(shared.join("rocker-50k.mesh"));
     }
-    let sizes: Vec<usize> = std::env::var("SCALING_TETS")
-        .ok()
-        .map(|v| v.split(',').filter_map(|s| s.trim().parse().ok()).collect())
-        .unwrap_or_else(|| DEFAULT_TETS.to_vec());
+    let as_is = std::env::var_os("SCALING_AS_IS").is_some();
+    let sizes: Vec<usize> = if as_is {
+        vec![0]
+    } else {
+        std::env::var("SCALING_TETS")
+            .ok()
+            .map(|v| v.split(',').filter_map(|s| s.trim().parse().ok()).collect())
+            .unwrap_or_else(|| DEFAULT_TETS.to_vec())
+    };
     let me = std::env::current_exe().expect("the bench's own path");
     for model in &models {
         if !model.exists() {
@@ -115,6 +125,12 @@ fn main() {
 /// per stage (and `failed STAGE: ERROR` if one fails).
 fn child(model: &Path, target: usize) {
     let raw = polycube_mesh::io::read_path(model).expect("the model reads");
+    if target == 0 {
+        let mesh =
+            polycube_mesh::PreparedMesh::prepare(&raw).expect("the model is a valid tet mesh");
+        drop(raw);
+        return run_stages(PipelineState::new(Arc::new(mesh)), Vec::new());
+    }
     let surface = Arc::new(SurfaceMesh::from_raw(&raw).expect("the model's boundary is a surface"));
     let tetgen = polycube_plugin_tetgen::Tetgen;
     // The edge of a regular tet of volume V / target; TetGen's quality bound
@@ -141,7 +157,16 @@ fn child(model: &Path, target: usize) {
         }
         edge *= miss.cbrt();
     }
-    let mut state = state.expect("the last attempt is kept");
+    let state = state.expect("the last attempt is kept");
+    if let Ok(dir) = std::env::var("SCALING_SAVE") {
+        save(&state, model, Path::new(&dir));
+    }
+    run_stages(state, measures);
+}
+
+/// Runs every stage after tetrahedralize on `state` and prints what
+/// [`child`] says it prints.
+fn run_stages(mut state: PipelineState, mut measures: Vec<Measure>) {
     println!("tets {}", state.mesh.mesh().tet_count());
     let registry = polycube_engine::builtin_registry();
     for kind in StageKind::ALL
@@ -198,6 +223,26 @@ fn child(model: &Path, target: usize) {
         q["outer_iterations"],
         q["evaluations"]
     );
+}
+
+/// Writes the filled mesh as `DIR/MODEL-TETS.mesh`.
+fn save(state: &PipelineState, model: &Path, dir: &Path) {
+    let mesh = state.mesh.mesh();
+    let positions: Vec<[f64; 3]> = mesh.positions().iter().map(|p| [p.x, p.y, p.z]).collect();
+    let out =
+        polycube_mesh::io::MeshOutput::new(&positions, polycube_mesh::io::Cells::Tets(mesh.tets()));
+    let name = model
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("model");
+    let path = dir.join(format!("{name}-{}.mesh", mesh.tet_count()));
+    match std::fs::create_dir_all(dir)
+        .map_err(|e| e.to_string())
+        .and_then(|()| polycube_mesh::io::write_path(&out, &path).map_err(|e| e.to_string()))
+    {
+        Ok(()) => println!("saved {}", path.display()),
+        Err(e) => println!("saving {} failed: {e}", path.display()),
+    }
 }
 
 fn measure(stage: &str, cpu0: f64, t0: Instant) -> Measure {
@@ -279,7 +324,8 @@ fn parse(text: &str) -> (usize, Vec<Measure>, Vec<String>) {
             }),
             _ if line.starts_with("failed ")
                 || line.starts_with("result ")
-                || line.starts_with("work ") =>
+                || line.starts_with("work ")
+                || line.starts_with("sav") =>
             {
                 notes.push(format!("    {line}"))
             }
