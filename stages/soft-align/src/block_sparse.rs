@@ -3,17 +3,54 @@
 //! products, transposes and block Gauss-Seidel sweeps.
 
 use nalgebra::Matrix4;
-/// Writes `row(i)` into rows `i` of `y` (4 entries each) for `i < rows`.
-///
-/// On the calling thread: the products were tried row-parallel (rayon,
-/// fixed chunks of 1024 rows, bit-identical), and stage I did not get
-/// faster on this 2-core machine (rocker-50k, `RAYON_NUM_THREADS=1` against
-/// 2 alternately: 9.3 / 8.2 s against 9.3 / 10.0 s), since each
-/// multigrid cycle's products are too short to pay for waking the pool.
-pub(crate) fn rows_in_chunks(y: &mut [f64], rows: usize, row: impl Fn(usize) -> [f64; 4]) {
-    for (i, yi) in y[..4 * rows].chunks_exact_mut(4).enumerate() {
-        yi.copy_from_slice(&row(i));
+/// Rows from which [`for_rows`] splits the rows over the machine's
+/// threads. Below it a product is too short to pay for starting a thread:
+/// row-parallel products did not make stage I faster at 50K tets on this
+/// 2-core machine (rocker-50k, `RAYON_NUM_THREADS=1` against 2 alternately:
+/// 9.3 / 8.2 s against 9.3 / 10.0 s); at 1M tets one product of the finest
+/// matrix takes milliseconds against tens of microseconds to start a thread.
+pub(crate) const PARALLEL_ROWS: usize = 1 << 17;
+
+/// Threads [`for_rows`] uses for a long product: as many as rayon's pool
+/// has, so `RAYON_NUM_THREADS` bounds stage I as it bounds the other
+/// stages. Scoped threads of their own, not the pool's: a product is one
+/// contiguous range per thread, which is what was measured.
+fn threads() -> usize {
+    rayon::current_num_threads()
+}
+
+/// Calls `row(i, y_i)` for every row `i < rows`, `y_i` the four entries of
+/// row `i` of `y`; with [`PARALLEL_ROWS`] rows or more, contiguous ranges
+/// of rows on all threads. Each row is computed the same way on any thread,
+/// so the result is the same bit for bit whatever the number of threads.
+pub(crate) fn for_rows(y: &mut [f64], rows: usize, row: impl Fn(usize, &mut [f64]) + Sync) {
+    let threads = if rows >= PARALLEL_ROWS { threads() } else { 1 };
+    let run = |first: usize, chunk: &mut [f64]| {
+        for (k, yi) in chunk.chunks_exact_mut(4).enumerate() {
+            row(first + k, yi);
+        }
+    };
+    if threads <= 1 {
+        return run(0, &mut y[..4 * rows]);
     }
+    let per = rows.div_ceil(threads);
+    std::thread::scope(|scope| {
+        let mut chunks = y[..4 * rows].chunks_mut(4 * per).enumerate();
+        let own = chunks.next();
+        for (c, chunk) in chunks {
+            let run = &run;
+            scope.spawn(move || run(c * per, chunk));
+        }
+        if let Some((_, chunk)) = own {
+            run(0, chunk);
+        }
+    });
+}
+
+/// Writes `row(i)` into rows `i` of `y` (4 entries each) for `i < rows`
+/// ([`for_rows`]).
+pub(crate) fn rows_in_chunks(y: &mut [f64], rows: usize, row: impl Fn(usize) -> [f64; 4] + Sync) {
+    for_rows(y, rows, |i, yi| yi.copy_from_slice(&row(i)));
 }
 
 /// A 4x4 block, row-major.
@@ -405,8 +442,30 @@ mod tests {
     }
 
     #[test]
+    fn every_row_is_visited_once_with_its_own_index() {
+        // Long enough to be split over the threads (on a machine with more than one).
+        let rows = 2 * PARALLEL_ROWS + 3;
+        let mut y = vec![-1.0; 4 * rows + 4];
+        for_rows(&mut y, rows, |i, yi| {
+            for (c, v) in yi.iter_mut().enumerate() {
+                *v += (4 * i + c) as f64 + 1.0;
+            }
+        });
+        for (k, v) in y[..4 * rows].iter().enumerate() {
+            assert_eq!(*v, k as f64, "entry {k}");
+        }
+        assert_eq!(
+            y[4 * rows..],
+            [-1.0; 4],
+            "rows past the count are left alone"
+        );
+    }
+
+    #[test]
     fn the_product_equals_the_row_loop() {
-        let rows = 7185;
+        // Past PARALLEL_ROWS, so the rows are split over the threads: the
+        // same bits as the loop on one thread.
+        let rows = PARALLEL_ROWS + 7185;
         let mut s = 7u64;
         let mut next = || uniform(&mut s) - 0.5;
         let entries = (0..rows)

@@ -3,7 +3,9 @@
 //! neighbour), a cache-friendly numbering of its tets, and its smoothed
 //! prolongation applied in factored form.
 
-use crate::block_sparse::{Block, BlockMatrix, block_mul, rows_in_chunks, scaled_identity};
+use crate::block_sparse::{
+    Block, BlockMatrix, block_mul, for_rows, rows_in_chunks, scaled_identity,
+};
 
 /// Jacobi damping of the prolongation smoother: `4 / (3 rho)` for the
 /// spectral radius `rho ~ 2` of a block-diagonally scaled Laplacian. A
@@ -213,10 +215,10 @@ pub(crate) struct FineTransfer {
 }
 
 impl FineTransfer {
-    /// `x += P c`.
+    /// `x += P c`, rows on all threads ([`for_rows`]).
     pub(crate) fn prolong(&self, fine: &FineMatrix, c: &[f64], x: &mut [f64]) {
         let w = PROLONGATION_DAMPING;
-        for i in 0..fine.rows() {
+        for_rows(x, fine.rows(), |i, xi| {
             let mut s = [0.0; 4];
             for &j in fine.neighbors(i) {
                 let (g, cj) = (self.aggregate[j], self.weight[j]);
@@ -227,13 +229,13 @@ impl FineTransfer {
             let (g, ci) = (self.aggregate[i], (1.0 - w) * self.weight[i]);
             let d = &self.inverses[i];
             for r in 0..4 {
-                x[4 * i + r] += ci * c[4 * g + r]
+                xi[r] += ci * c[4 * g + r]
                     + w * (d[4 * r] * s[0]
                         + d[4 * r + 1] * s[1]
                         + d[4 * r + 2] * s[2]
                         + d[4 * r + 3] * s[3]);
             }
-        }
+        });
     }
 
     /// `out = P^T r`.

@@ -139,9 +139,9 @@ impl<'a> FieldSystem<'a> {
         self.constrained
     }
 
-    /// `y = M x`.
+    /// `y = M x`, rows on all threads for a large mesh (the same bits).
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
-        for t in 0..self.graph.tets() {
+        crate::block_sparse::for_rows(y, self.graph.tets(), |t, yt| {
             let nb = self.graph.neighbors(t);
             let d = nb.len() as f64;
             let mut acc = [
@@ -162,8 +162,8 @@ impl<'a> FieldSystem<'a> {
                     }
                 }
             }
-            y[4 * t..4 * t + 4].copy_from_slice(&acc);
-        }
+            yt.copy_from_slice(&acc);
+        });
     }
 
     /// An upper bound of the largest eigenvalue (Gershgorin).
