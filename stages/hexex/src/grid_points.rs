@@ -28,6 +28,16 @@ use crate::tet_charts::{TetCharts, TetState};
 /// below the second.
 pub const DEFAULT_TOLERANCE: f64 = 1e-6;
 
+/// Factor on the tolerance with which the neighbour across a facet is asked
+/// again for a facet point it did not find. Where a mesh vertex sits a
+/// tolerance's width off a grid point (repair moves vertices by ~1e-6 grid
+/// units), the tets around it disagree: some hold the point, some miss it
+/// by a hair, and the ones that hold it need not be facet-connected, which
+/// would split one hex vertex in two (a slit in the hex mesh). The point
+/// asked for is the image of one the facet already holds, so accepting it
+/// 1e-3 grid units outside cannot join two different points (they are 1 apart).
+pub const SECOND_CHANCE: f64 = 1e3;
+
 /// One grid point as seen from one tet.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GridEntry {
@@ -42,14 +52,15 @@ pub struct GridEntry {
 /// The identified grid points of a map.
 #[derive(Debug, Clone)]
 pub struct GridPoints {
-    /// Every (tet, point) found, in tet order.
+    /// Every (tet, point) found, in tet order, then the points neighbours
+    /// found on a second chance ([`SECOND_CHANCE`]).
     pub entries: Vec<GridEntry>,
     /// The identified point (hex vertex candidate) of each entry.
     pub vertex_of: Vec<u32>,
     /// The preimage in the input of each identified point.
     pub positions: Vec<Vec3>,
-    /// Facet points whose neighbour did not find the mapped point: where the
-    /// point tests of two tets disagree near an edge (should be 0).
+    /// Facet points whose neighbour did not find the mapped point, even on a
+    /// second chance: where the point tests of two tets disagree (should be 0).
     pub unmatched_facet_points: usize,
     /// Tets skipped as degenerate in the map.
     pub degenerate_tets: usize,
@@ -156,14 +167,18 @@ pub fn find_grid_points(
     }
     cancelled()?;
 
-    let index: HashMap<(u32, [i32; 3]), u32> = entries
+    let mut index: HashMap<(u32, [i32; 3]), u32> = entries
         .iter()
         .enumerate()
         .map(|(i, e)| ((e.tet, e.point), i as u32))
         .collect();
-    let mut uf = UnionFind::new(entries.len());
+    // Entries the loop appends (a neighbour's second chance) are joined in
+    // turn, so the loop runs to the end of the growing list.
+    let mut joins: Vec<(usize, usize)> = Vec::new();
     let mut unmatched_facet_points = 0;
-    for (i, e) in entries.iter().enumerate() {
+    let mut i = 0;
+    while i < entries.len() {
+        let e = entries[i];
         let t = e.tet as usize;
         for k in 0..4 {
             if e.on_faces & (1 << k) == 0 {
@@ -173,16 +188,34 @@ pub fn find_grid_points(
             if n == NONE || charts.state[n] == TetState::Degenerate {
                 continue;
             }
-            let found = charts.cross[t][k]
-                .apply_grid(e.point)
-                .and_then(|q| index.get(&(n as u32, q)));
-            match found {
-                Some(&j) => {
-                    uf.union(i, j as usize);
+            let Some(q) = charts.cross[t][k].apply_grid(e.point) else {
+                unmatched_facet_points += 1;
+                continue;
+            };
+            let j = match index.get(&(n as u32, q)) {
+                Some(&j) => j as usize,
+                None => {
+                    let x = Vec3::new(q[0] as f64, q[1] as f64, q[2] as f64);
+                    let Some(on_faces) = locate(charts, n, &x, SECOND_CHANCE * tolerance) else {
+                        unmatched_facet_points += 1;
+                        continue;
+                    };
+                    entries.push(GridEntry {
+                        tet: n as u32,
+                        point: q,
+                        on_faces,
+                    });
+                    index.insert((n as u32, q), (entries.len() - 1) as u32);
+                    entries.len() - 1
                 }
-                None => unmatched_facet_points += 1,
-            }
+            };
+            joins.push((i, j));
         }
+        i += 1;
+    }
+    let mut uf = UnionFind::new(entries.len());
+    for (a, b) in joins {
+        uf.union(a, b);
     }
     let (labels, count) = uf.labels();
     let vertex_of: Vec<u32> = labels.iter().map(|&l| l as u32).collect();

@@ -9,7 +9,7 @@ use std::collections::HashSet;
 use std::f64::consts::PI;
 use std::sync::atomic::AtomicBool;
 
-use common::{model, prepare_with_lifted_map, prepare_with_map, state, structured};
+use common::{model, noise, prepare_with_lifted_map, prepare_with_map, state, structured};
 use polycube_cut::compute_cut;
 use polycube_hexex::{ExtractHex, ExtractOptions, extract_and_report};
 use polycube_mesh::Vec3;
@@ -141,6 +141,34 @@ fn a_hand_built_box_gives_its_six_hexes_with_centres_on_tet_edges_or_jittered() 
             assert!(num(&report, "cube_centre_sightings") >= 36.0, "{report:#}");
             assert_eq!(report["cubes"], 6);
         }
+    }
+}
+
+#[test]
+fn a_vertex_a_hair_off_its_grid_point_stays_one_hex_vertex() {
+    // The map of a 3 x 2 x 2 box with its interior mesh vertex at grid
+    // point (1, 1, 1) moved by 1.5e-6 grid units, a little more than the
+    // point tolerance: the tets around it disagree whether they hold the
+    // point, and the ones that do are not all facet-connected. Every
+    // direction must still give one vertex there (36 in all) and no
+    // unmatched facet point.
+    let s = structured(&box_cells(3, 2, 2), 2, |_, _| true, |p| p);
+    let centre =
+        s.f.iter()
+            .position(|p| (p - Vec3::new(1.0, 1.0, 1.0)).norm() < 1e-12)
+            .expect("a mesh vertex at (1, 1, 1)");
+    for seed in 0..12u64 {
+        let d = Vec3::new(noise(3 * seed), noise(3 * seed + 1), noise(3 * seed + 2)).normalize();
+        let mut f = s.f.clone();
+        f[centre] += d * 1.5e-6;
+        let (mesh, f) = prepare_with_map(&s.f, &s.tets, &f, 0.0);
+        let cut = compute_cut(mesh.mesh()).unwrap();
+        let map = cut.chart.vertex_origin.iter().map(|&v| f[v]).collect();
+        let (hex, report) = run(&state(mesh.clone(), cut, vec![], map));
+        assert_eq!(hex.hexes.len(), 12, "direction {d:?}: {report:#}");
+        assert_eq!(hex.positions.len(), 36, "direction {d:?}: {report:#}");
+        assert_clean(&report);
+        assert!(num(&report, "hausdorff_rel") < 1e-5, "{report:#}");
     }
 }
 
