@@ -168,14 +168,16 @@ impl PipelineCall {
     }
 
     /// Sets the `verdict` section of the mesh's report, with the number of
-    /// refinements, so an exported report.json says what RunPipeline said.
-    fn record(&mut self, verdict: &Verdict, refinements: usize) -> Result<(), Status> {
+    /// refinements and why each was tried (the verdict of the attempt before
+    /// it), so an exported report.json says what RunPipeline said.
+    fn record(&mut self, verdict: &Verdict, refinement_reasons: &[String]) -> Result<(), Status> {
         let Some(g) = self.guard.as_mut() else {
             return Ok(());
         };
         let mut next = g.state.clone();
         let mut json = verdict.to_json();
-        json["refinements"] = refinements.into();
+        json["refinements"] = refinement_reasons.len().into();
+        json["refinement_reasons"] = refinement_reasons.into();
         next.report.insert("verdict".into(), json);
         let what = format!("the verdict of mesh {}", self.entry.id);
         let mut work = self.daemon.store.ledger.reserve(0, 0, &what)?;
@@ -239,7 +241,7 @@ pub async fn run_pipeline(
         .copied()
         .filter(|k| *k >= StageKind::Quantize)
         .collect();
-    let mut refinements = 0;
+    let mut refinement_reasons: Vec<String> = Vec::new();
     while from_quantize.first() == Some(&StageKind::Quantize) {
         let failed = match &ended {
             Ended::Completed => false,
@@ -247,13 +249,23 @@ pub async fn run_pipeline(
             _ => break,
         };
         let next_try = call.state().and_then(|state| {
-            refinement(&state.report, failed, &user_quantize, refinements)
-                .map(|params| (params, state.clone()))
+            refinement(
+                &state.report,
+                failed,
+                &user_quantize,
+                refinement_reasons.len(),
+            )
+            .map(|params| (params, state.clone()))
         });
         let Some((params, kept)) = next_try else {
             break;
         };
-        refinements += 1;
+        refinement_reasons.push(
+            verdict
+                .as_ref()
+                .map(|v| v.reasons.join("; "))
+                .unwrap_or_default(),
+        );
         let next = call
             .run(&from_quantize, &choices, &|k| {
                 (k == StageKind::Quantize).then(|| params.clone())
@@ -273,7 +285,7 @@ pub async fn run_pipeline(
         verdict = next_verdict;
     }
     if let (Ended::Completed | Ended::Unusable(..), Some(v)) = (&ended, &verdict)
-        && let Err(s) = call.record(v, refinements)
+        && let Err(s) = call.record(v, &refinement_reasons)
     {
         ended = Ended::Failed(s);
     }

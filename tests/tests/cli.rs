@@ -142,6 +142,18 @@ fn a_valid_mesh_ends_with_its_verdict_and_an_invalid_result_exits_6_with_the_fil
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["verdict"]["valid"], false, "{}", report["verdict"]);
     assert_eq!(report["verdict"]["refinements"], 2, "{}", report["verdict"]);
+    // Each refinement says what the attempt before it got wrong.
+    let reasons = report["verdict"]["refinement_reasons"]
+        .as_array()
+        .expect("refinement_reasons is a list");
+    assert_eq!(reasons.len(), 2, "{}", report["verdict"]);
+    for r in reasons {
+        let r = r.as_str().unwrap_or("");
+        assert!(
+            r.starts_with("stage repair: ") && r.contains("tets stay inverted"),
+            "{r}"
+        );
+    }
     assert!(out.join("labels.mesh").exists() && out.join("domain.mesh").exists());
     assert!(!out.join("hex.mesh").exists());
 }

@@ -82,6 +82,9 @@ pub fn run_pipeline(
         .copied()
         .filter(|k| *k >= StageKind::Quantize)
         .collect();
+    // Why each refinement was tried: the verdict or failure of the attempt
+    // before it, so a user sees what the first size got wrong.
+    let mut refinement_reasons: Vec<String> = Vec::new();
     while from_quantize.first() == Some(&StageKind::Quantize) {
         let failed = match &run.failure {
             None => false,
@@ -92,6 +95,12 @@ pub fn run_pipeline(
         else {
             break;
         };
+        refinement_reasons.push(
+            run.verdict
+                .as_ref()
+                .map(|v| v.reasons.join("; "))
+                .unwrap_or_default(),
+        );
         let kept = (run.state.clone(), run.verdict.clone(), run.failure.take());
         run.refinements += 1;
         let quantize = params.clone();
@@ -112,6 +121,7 @@ pub fn run_pipeline(
     if let Some(v) = &run.verdict {
         let mut json = v.to_json();
         json["refinements"] = run.refinements.into();
+        json["refinement_reasons"] = refinement_reasons.into();
         run.state.report.insert("verdict".into(), json);
     }
     run
