@@ -82,8 +82,9 @@ pub fn run_pipeline(
         .copied()
         .filter(|k| *k >= StageKind::Quantize)
         .collect();
-    // Why each refinement was tried: the verdict or failure of the attempt
-    // before it, so a user sees what the first size got wrong.
+    // Why each refinement was tried: the verdict of the attempt before it
+    // (which names a failed stage too), so a user sees what the first size
+    // got wrong. The daemon's own loop (server/src/pipeline.rs) keeps the same list.
     let mut refinement_reasons: Vec<String> = Vec::new();
     while from_quantize.first() == Some(&StageKind::Quantize) {
         let failed = match &run.failure {

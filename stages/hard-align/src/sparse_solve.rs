@@ -22,10 +22,10 @@ impl std::fmt::Debug for Factor {
 
 impl Factor {
     /// Factors the matrix whose lower triangle (row >= column) is given as
-    /// entries; repeated entries are summed. The entries are taken so that
-    /// their memory is reused for the compressed columns and freed before
+    /// entries; repeated entries are summed. The entries are taken by value
+    /// so that they are summed in place and freed once compressed, before
     /// the factorization (with the entries of a 1M-tet part and faer's
-    /// copy of them alive, stage II's peak was 1.4 GB higher).
+    /// triplet copy of them alive, stage II's peak was 1.4 GB higher).
     pub fn from_lower(n: usize, entries: Vec<(usize, usize, f64)>) -> Result<Self, StageError> {
         let lower = LowerColumns::compress(n, entries)?;
         let structure =

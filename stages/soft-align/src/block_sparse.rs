@@ -3,8 +3,8 @@
 //! products, transposes and block Gauss-Seidel sweeps.
 
 use nalgebra::Matrix4;
-/// Rows from which [`for_rows`] splits the rows over the machine's
-/// threads. Below it a product is too short to pay for starting a thread:
+/// Rows from which [`for_rows`] splits the rows over the threads
+/// ([`threads`]). Below it a product is too short to pay for starting a thread:
 /// row-parallel products did not make stage I faster at 50K tets on this
 /// 2-core machine (rocker-50k, `RAYON_NUM_THREADS=1` against 2 alternately:
 /// 9.3 / 8.2 s against 9.3 / 10.0 s); at 1M tets one product of the finest
@@ -21,7 +21,7 @@ fn threads() -> usize {
 
 /// Calls `row(i, y_i)` for every row `i < rows`, `y_i` the four entries of
 /// row `i` of `y`; with [`PARALLEL_ROWS`] rows or more, contiguous ranges
-/// of rows on all threads. Each row is computed the same way on any thread,
+/// of rows, one per thread. Each row is computed the same way on any thread,
 /// so the result is the same bit for bit whatever the number of threads.
 pub(crate) fn for_rows(y: &mut [f64], rows: usize, row: impl Fn(usize, &mut [f64]) + Sync) {
     let threads = if rows >= PARALLEL_ROWS { threads() } else { 1 };
