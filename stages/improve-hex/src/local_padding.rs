@@ -4,7 +4,16 @@
 //! A layer along the whole boundary turns every convex crease into two
 //! wedges of about 45 degrees, which costs the mean quality where the raw
 //! mesh was good. The boundary quads split into regions at the sharp edges
-//! of the hex boundary; a region holding a vertex of a poor hex is padded.
+//! of the hex boundary. A poor hex with two faces in one region has a
+//! polycube edge on a smooth part of the surface, the flat dihedral a layer
+//! opens: those regions are padded, and only those. The layer copies the
+//! boundary quads, so it cannot open a flat angle inside a quad (a polycube
+//! corner on a smooth crease, say where a hole's square meets a face: the
+//! face's quad there has an angle of nearly 180 degrees); leaving the face
+//! unpadded ends the layer at the crease instead, and the layer's side
+//! faces become a ring of new quads on the face (an O-grid), which frees
+//! the corner to slide off the crease. Only when no poor hex has two faces
+//! in one region is every region holding a vertex of a poor hex padded.
 //! Where a padded region meets an unpadded one at a convex crease the layer
 //! ends there: its hexes along the crease have one face on each side, at
 //! the crease's angle (90 degrees at a box edge), which is a good hex. At a
@@ -14,6 +23,7 @@
 
 use std::collections::HashMap;
 
+use polycube_mesh::hex_mesh::HEX_FACES;
 use polycube_mesh::{HexMesh, Vec3};
 
 /// The boundary quads to pad, or `None` when there is nothing to choose:
@@ -42,17 +52,9 @@ pub fn quads_to_pad(
             region.join(a, b);
         }
     }
-    let mut near_poor = vec![false; hex.positions.len()];
-    for (cell, _) in hex.hexes.iter().zip(poor).filter(|(_, p)| **p) {
-        for &v in cell {
-            near_poor[v] = true;
-        }
-    }
-    let mut padded_region: HashMap<usize, bool> = HashMap::new();
-    for (i, q) in quads.iter().enumerate() {
-        let root = region.root(i);
-        let e = padded_region.entry(root).or_insert(false);
-        *e |= q.iter().any(|&v| near_poor[v]);
+    let mut padded_region = flat_dihedral_regions(hex, quads, poor, &mut region);
+    if !padded_region.values().any(|&p| p) {
+        padded_region = regions_touching(hex, quads, poor, &mut region);
     }
     if !padded_region.values().any(|&p| p) {
         return None;
@@ -81,6 +83,59 @@ pub fn quads_to_pad(
             .map(|i| padded_region[&region.root(i)])
             .collect(),
     )
+}
+
+/// Per region (by root), whether a poor hex has two of its faces in it.
+fn flat_dihedral_regions(
+    hex: &HexMesh,
+    quads: &[[usize; 4]],
+    poor: &[bool],
+    region: &mut Regions,
+) -> HashMap<usize, bool> {
+    let sorted = |mut q: [usize; 4]| {
+        q.sort_unstable();
+        q
+    };
+    let quad_of: HashMap<[usize; 4], usize> = quads
+        .iter()
+        .enumerate()
+        .map(|(i, q)| (sorted(*q), i))
+        .collect();
+    let mut padded: HashMap<usize, bool> =
+        (0..quads.len()).map(|i| (region.root(i), false)).collect();
+    for (cell, _) in hex.hexes.iter().zip(poor).filter(|(_, p)| **p) {
+        let mut roots: Vec<usize> = HEX_FACES
+            .iter()
+            .filter_map(|face| quad_of.get(&sorted(face.map(|l| cell[l]))))
+            .map(|&q| region.root(q))
+            .collect();
+        roots.sort_unstable();
+        for pair in roots.windows(2).filter(|w| w[0] == w[1]) {
+            padded.insert(pair[0], true);
+        }
+    }
+    padded
+}
+
+/// Per region (by root), whether it holds a vertex of a poor hex.
+fn regions_touching(
+    hex: &HexMesh,
+    quads: &[[usize; 4]],
+    poor: &[bool],
+    region: &mut Regions,
+) -> HashMap<usize, bool> {
+    let mut near_poor = vec![false; hex.positions.len()];
+    for (cell, _) in hex.hexes.iter().zip(poor).filter(|(_, p)| **p) {
+        for &v in cell {
+            near_poor[v] = true;
+        }
+    }
+    let mut padded = HashMap::new();
+    for (i, q) in quads.iter().enumerate() {
+        let e = padded.entry(region.root(i)).or_insert(false);
+        *e |= q.iter().any(|&v| near_poor[v]);
+    }
+    padded
 }
 
 /// The two quads of each boundary edge; `None` when an edge has another number.
@@ -143,7 +198,7 @@ impl Regions {
 mod tests {
     use super::*;
     use crate::padding::pad_quads;
-    use crate::test_meshes::{grid, min_sj};
+    use crate::test_meshes::{grid, min_sj, no_cancel};
     use polycube_hexex::hex_boundary;
     use polycube_mesh::quality::hex_scaled_jacobian;
 
@@ -178,6 +233,54 @@ mod tests {
             // The new hexes along the top's edges are boxes, not wedges.
             assert!(sj > 0.99, "hex {h}: {sj}");
         }
+    }
+
+    #[test]
+    fn only_the_region_holding_two_faces_of_a_poor_hex_is_padded_and_opens_it() {
+        // A 2 x 2 x 3 block whose outer vertical edge (2, 2) is pulled to
+        // (1.5, 1.5): the corner column's two outer faces lie in one plane,
+        // a flat angle of 180 degrees, and form a region of their own (45
+        // degrees from the sides x = 2 and y = 2, 90 from the top and bottom).
+        let mut raw = grid([2, 2, 3], 1.0);
+        for p in raw.positions.iter_mut() {
+            if p.x == 2.0 && p.y == 2.0 {
+                *p = Vec3::new(1.5, 1.5, p.z);
+            }
+        }
+        // The middle hex of the corner column.
+        let corner_hex = 1 + 2 + 4;
+        assert!(min_sj(&raw) < 1e-9, "{}", min_sj(&raw));
+        let quads = hex_boundary(&raw).quads;
+        let poor: Vec<bool> = (0..raw.hexes.len()).map(|h| h % 4 == 3).collect();
+        let selected = quads_to_pad(&raw, &quads, &poor, 35.0).expect("a part of the boundary");
+        let slanted = |q: &[usize; 4]| {
+            q.iter()
+                .all(|&v| raw.positions[v].x + raw.positions[v].y > 3.0 - 1e-9)
+        };
+        for (q, s) in quads.iter().zip(&selected) {
+            // The old rule padded every region the hex touches: all of them.
+            assert_eq!(*s, slanted(q), "{q:?}");
+        }
+        assert_eq!(selected.iter().filter(|s| **s).count(), 6);
+        let surface = crate::test_meshes::surface_of(&raw);
+        let smoothed = |mut hex: HexMesh| {
+            let options = crate::smoothing::SmoothOptions::default();
+            crate::smoothing::smooth(&mut hex, Some(&surface), &options, &no_cancel).unwrap();
+            hex
+        };
+        let padded = pad_quads(&raw, &quads, &selected, 0.3, 0.1).hex;
+        assert!(hex_boundary(&padded).closed_manifold());
+        let padded = smoothed(padded);
+        let opened = hex_scaled_jacobian(&padded.hexes[corner_hex].map(|v| padded.positions[v]));
+        assert!(opened > 0.2, "the corner hex opens: {opened}");
+        let whole = smoothed(crate::padding::pad(&raw, 0.3, 0.1).hex);
+        // No worse than the whole layer, whose wedges at the block's edges cost it.
+        assert!(
+            min_sj(&padded) >= min_sj(&whole) - 1e-9,
+            "{} against {}",
+            min_sj(&padded),
+            min_sj(&whole)
+        );
     }
 
     #[test]
