@@ -17,9 +17,12 @@
 //! Boundary vertices slide on the input boundary: the step is taken in the
 //! tangent plane of the nearest input triangle and the result projected to
 //! its closest point on the input boundary, so a sliding vertex stays on the
-//! input surface to rounding error. A boundary vertex within
-//! [`CREASE_GAP`] local edge lengths of an input crease stays fixed, and no
-//! sliding vertex may come that close to one, so creases and corners stay.
+//! input surface to rounding error. A boundary vertex on an input crease
+//! stays fixed, and no sliding vertex may come within [`CREASE_GAP`] local
+//! edge lengths of one, or nearer than it started where that is nearer
+//! (padding moves the border of a layer just off a crease: free to slide
+//! away, those vertices open the polycube corner the crease held), so
+//! creases and corners stay.
 //! Only vertices near a change are revisited: a vertex whose step was
 //! negligible rests until a neighbour moves.
 //!
@@ -46,6 +49,11 @@ use crate::surface::{Surface, SurfaceQuery};
 /// boundary vertex stays fixed: extraction puts feature vertices on the
 /// crease, and a vertex that comes closer while sliding would round it off.
 pub const CREASE_GAP: f64 = 0.2;
+
+/// Distance to a crease, in local edge lengths, within which a vertex is on
+/// it: extraction puts feature vertices there to rounding error (1e-9 and
+/// less on the shared models), and no other vertex was seen nearer than 1e-3.
+pub(crate) const ON_CREASE: f64 = 1e-6;
 
 /// Scaled Jacobian at or below which a hex's boundary vertices are released
 /// after the smoothing: a hex this flat is unusable for a solver.
@@ -205,8 +213,16 @@ pub(crate) fn local_length(hex: &HexMesh, around: &[(usize, usize)], v: usize) -
     sum / (3 * around.len()).max(1) as f64
 }
 
-fn boundary_roles(hex: &HexMesh, adjacency: &Adjacency, query: Option<&SurfaceQuery>) -> Vec<Role> {
+/// The role of each vertex, and for a sliding vertex that starts within
+/// [`CREASE_GAP`] of a crease its distance to it, which it may not go below
+/// (infinite for every other vertex).
+fn boundary_roles(
+    hex: &HexMesh,
+    adjacency: &Adjacency,
+    query: Option<&SurfaceQuery>,
+) -> (Vec<Role>, Vec<f64>) {
     let mut roles = vec![Role::Free; hex.positions.len()];
+    let mut crease_floor = vec![f64::INFINITY; hex.positions.len()];
     for q in hex_boundary(hex).quads {
         for v in q {
             roles[v] = Role::Fixed;
@@ -217,13 +233,17 @@ fn boundary_roles(hex: &HexMesh, adjacency: &Adjacency, query: Option<&SurfaceQu
         for (v, role) in roles.iter_mut().enumerate() {
             if *role == Role::Fixed {
                 let h = local_length(hex, adjacency.of(v), v);
-                if query.crease_distance(&hex.positions[v], &mut hint) >= CREASE_GAP * h {
+                let d = query.crease_distance(&hex.positions[v], &mut hint);
+                if d > ON_CREASE * h {
                     *role = Role::Sliding;
+                    if d < CREASE_GAP * h {
+                        crease_floor[v] = d;
+                    }
                 }
             }
         }
     }
-    roles
+    (roles, crease_floor)
 }
 
 /// The eps of the barrier for the worst frame shape ratio `s_min`.
@@ -270,7 +290,7 @@ fn smooth_phases(
 ) -> Result<Smoothing, StageError> {
     let query = surface.map(SurfaceQuery::new);
     let adjacency = Adjacency::new(hex);
-    let mut roles = boundary_roles(hex, &adjacency, query.as_ref());
+    let (mut roles, crease_floor) = boundary_roles(hex, &adjacency, query.as_ref());
     let mut sj: Vec<f64> = (0..hex.hexes.len())
         .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
         .collect();
@@ -299,6 +319,7 @@ fn smooth_phases(
         adjacency: &adjacency,
         query: query.as_ref(),
         floor,
+        crease_floor: &crease_floor,
         hints: &mut hints,
         crease_hint: &mut crease_hint,
     };
@@ -373,6 +394,8 @@ struct Sweeps<'a, 'q> {
     adjacency: &'a Adjacency,
     query: Option<&'a SurfaceQuery<'q>>,
     floor: f64,
+    /// Per vertex, the crease distance it may not go below besides the gap.
+    crease_floor: &'a [f64],
     hints: &'a mut Vec<usize>,
     crease_hint: &'a mut usize,
 }
@@ -541,9 +564,10 @@ impl Sweeps<'_, '_> {
                     .0;
                 // A projection far from the step jumped to another sheet.
                 let jumped = (y - x).norm() > 2.0 * (d * t).norm() + 1e-12 * h;
+                let guard = (CREASE_GAP * h).min(self.crease_floor[v]);
                 let at_crease = self
                     .query
-                    .is_some_and(|q| q.crease_distance(&y, self.crease_hint) < CREASE_GAP * h);
+                    .is_some_and(|q| q.crease_distance(&y, self.crease_hint) < guard);
                 if jumped || at_crease {
                     t *= 0.5;
                     continue;
@@ -659,6 +683,31 @@ mod tests {
         assert!((hex.positions[v].z - 2.0).abs() < 1e-12);
         assert!(s.max_sliding_distance < 1e-12, "{}", s.max_sliding_distance);
         assert!((hex.positions[v] - Vec3::new(2.0, 2.0, 2.0)).norm() < 0.1);
+    }
+
+    #[test]
+    fn a_boundary_vertex_just_off_a_crease_slides_away_from_it_never_nearer() {
+        let mut hex = grid([4, 4, 2], 1.0);
+        let surface = surface_of(&hex);
+        // Vertex (1, 2, 2) of the top face, pushed to 0.1 from the crease
+        // x = 0 of the top face (within the gap: it used to stay there).
+        let v = 1 + 5 * (2 + 5 * 2);
+        hex.positions[v] = Vec3::new(0.1, 2.0, 2.0);
+        let before = min_sj(&hex);
+        let s = smooth(
+            &mut hex,
+            Some(&surface),
+            &SmoothOptions::default(),
+            &no_cancel,
+        )
+        .unwrap();
+        let p = hex.positions[v];
+        assert!(p.x > 0.5, "slid away from the crease: {p:?}");
+        assert!((p.z - 2.0).abs() < 1e-12, "on the surface: {p:?}");
+        assert!(min_sj(&hex) > before + 0.3, "{before} -> {}", min_sj(&hex));
+        // The on-crease vertices stay: the 16 around the top face, the 16
+        // around the bottom and the middle vertices of the 4 vertical edges.
+        assert_eq!(s.fixed_vertices, 2 * 16 + 4);
     }
 
     #[test]

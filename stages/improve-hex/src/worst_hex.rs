@@ -13,9 +13,9 @@
 //!
 //! Where a vertex may go keeps the input's shape: interior vertices are
 //! free; boundary vertices slide on the input surface and never come within
-//! [`CREASE_GAP`] edge lengths of a crease (those already that near stay,
-//! as in the smoothing: moving them would round a crease off or cut a
-//! sharp tip); a vertex on a crease slides along it, never nearer a corner
+//! [`CREASE_GAP`] edge lengths of a crease (those already that near come no
+//! nearer, as in the smoothing, which would round the crease off); a vertex
+//! on a crease slides along it, never nearer a corner
 //! of the input than it is (or than the same gap), and a vertex at a corner stays. So sharp edges
 //! and corners stay sharp; no boundary vertex slides further than
 //! [`BOUNDARY_REACH`] edge lengths, so the boundary cannot drift over a
@@ -28,7 +28,7 @@ use polycube_mesh::quality::{
 use polycube_mesh::{HexMesh, Vec3};
 use polycube_pipeline::StageError;
 
-use crate::smoothing::{Adjacency, CREASE_GAP, corners, local_length};
+use crate::smoothing::{Adjacency, CREASE_GAP, ON_CREASE, corners, local_length};
 use crate::surface::{Surface, SurfaceQuery};
 
 /// Default scaled Jacobian below which a hex's vertices take part, and
@@ -64,10 +64,6 @@ impl Default for AscentOptions {
 /// weights a hex 0.1 above the worst by e^-3, so the direction follows
 /// the worst hex and its close rivals together instead of zig-zagging between them.
 const SHARPNESS: f64 = 30.0;
-
-/// Distance to a crease, in local edge lengths, at which a vertex counts as
-/// on it: extraction puts feature vertices on the crease to rounding error.
-const ON_CREASE: f64 = 1e-6;
 
 /// Change of a scaled Jacobian that is rounding, not a move: a hex whose
 /// worst frame does not contain the vertex keeps its value to about 1e-15.
@@ -311,9 +307,11 @@ fn classify(
         return Freedom::Surface { crease_guard: gap };
     }
     if to_crease > ON_CREASE * h {
-        // Near a crease but not on it: moving it would round the crease off
-        // (towards it) or cut a sharp tip (away from it), as in the smoothing.
-        return Freedom::Fixed;
+        // Near a crease but not on it (the border of a padded layer, say):
+        // it may slide, but never nearer the crease, as in the smoothing.
+        return Freedom::Surface {
+            crease_guard: to_crease,
+        };
     }
     let to_corner = query.corner_distance(&x, &mut hints.corner);
     if to_corner <= ON_CREASE * h {
