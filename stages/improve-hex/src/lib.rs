@@ -31,8 +31,8 @@ pub use local_padding::quads_to_pad;
 pub use padding::{DEFAULT_DEPTH, Padding, pad, pad_quads};
 pub use smoothing::{CREASE_GAP, SmoothOptions, Smoothing, smooth};
 pub use stage::{
-    ImproveOptions, Improved, PARAMETERS, PadAndSmooth, PadMode, figures, figures_of_section,
-    improve,
+    GOOD_MEAN, ImproveOptions, Improved, PARAMETERS, PadAndSmooth, PadMode, figures,
+    figures_of_section, improve,
 };
 pub use surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
 pub use worst_hex::{Ascent, AscentOptions, RAISE_BELOW, raise_minimum};

@@ -8,7 +8,10 @@
 //! the mesh with the whole layer and, when `local_padding` finds a part of
 //! the boundary to pad, the mesh with the layer there only are smoothed and
 //! raised (the worst-hex ascent) side by side, and the one with the best
-//! worst hex is kept (the first of a tie in that order);
+//! worst hex is kept (the first of a tie in that order), after ranking them
+//! by which targets they reach: a worst hex at the smoothing target, then
+//! also a mean of [`GOOD_MEAN`] (rocker: the local layer, 0.36 / mean 0.93,
+//! beats the whole one, 0.40 / 0.90, whose wedges cost the mean);
 //! `pad = always` forces the whole layer, `pad = false` never adds one.
 
 use std::sync::Arc;
@@ -242,6 +245,27 @@ fn finite(x: f64) -> Value {
     if x.is_finite() { json!(x) } else { Value::Null }
 }
 
+/// Mean scaled Jacobian of a good mesh: a candidate whose worst hex reaches
+/// the target and whose mean reaches this beats one whose mean does not.
+pub const GOOD_MEAN: f64 = 0.93;
+
+/// What candidates are compared by, the larger the better: the targets
+/// reached (none; the worst hex at `target`; that and a mean of
+/// [`GOOD_MEAN`]), then the worst hex.
+fn choice_key(min: f64, mean: f64, target: f64) -> (u8, f64) {
+    let reached = match (min >= target, mean >= GOOD_MEAN) {
+        (false, _) => 0,
+        (true, false) => 1,
+        (true, true) => 2,
+    };
+    (reached, min)
+}
+
+fn mean_scaled_jacobian(hex: &HexMesh) -> f64 {
+    let sj = hex_quality(hex).scaled_jacobian;
+    sj.iter().sum::<f64>() / sj.len().max(1) as f64
+}
+
 fn min_scaled_jacobian(hex: &HexMesh) -> f64 {
     hex_quality(hex)
         .scaled_jacobian
@@ -274,6 +298,7 @@ fn ascent_json(a: &Ascent) -> Value {
 struct Candidate {
     hex: HexMesh,
     min: f64,
+    mean: f64,
     padding: Value,
     smoothing: Value,
     ascent: Value,
@@ -338,6 +363,7 @@ fn candidate(
     }
     Ok(Candidate {
         min,
+        mean: mean_scaled_jacobian(&hex),
         hex,
         padding,
         smoothing,
@@ -431,16 +457,18 @@ pub fn improve(
     };
     let mut tried = serde_json::Map::new();
     for c in &candidates {
-        let key = match &c.padding {
-            Value::Null => "unpadded_min_scaled_jacobian",
-            p if p["local"] == json!(true) => "locally_padded_min_scaled_jacobian",
-            _ => "padded_min_scaled_jacobian",
+        let name = match &c.padding {
+            Value::Null => "unpadded",
+            p if p["local"] == json!(true) => "locally_padded",
+            _ => "padded",
         };
-        tried.insert(key.into(), finite(c.min));
+        tried.insert(format!("{name}_min_scaled_jacobian"), finite(c.min));
+        tried.insert(format!("{name}_mean_scaled_jacobian"), finite(c.mean));
     }
+    let key = |c: &Candidate| choice_key(c.min, c.mean, options.smoothing.target);
     let mut best = candidates
         .into_iter()
-        .reduce(|best, c| if c.min > best.min { c } else { best })
+        .reduce(|best, c| if key(&c) > key(&best) { c } else { best })
         .expect("at least one candidate");
     // Flat even with the layer: the last resort lets the boundary of those
     // hexes leave the surface a little (smoothing::release_flat).
@@ -565,5 +593,21 @@ impl Stage for PadAndSmooth {
         next.report.insert("improve_hex".into(), improved.section);
         next.report.insert("hex".into(), improved.hex_section);
         Ok(next)
+    }
+}
+
+#[cfg(test)]
+mod choice_tests {
+    use super::choice_key;
+
+    #[test]
+    fn targets_reached_first_then_the_worst_hex() {
+        // Rocker: the local layer reaches both targets, the whole one only the first.
+        assert!(choice_key(0.358, 0.933, 0.3) > choice_key(0.401, 0.897, 0.3));
+        // Hollow box: all reach both; the best worst hex wins over a better mean.
+        assert!(choice_key(0.696, 0.976, 0.3) > choice_key(0.606, 0.986, 0.3));
+        // Below the target only the worst hex counts.
+        assert!(choice_key(0.2, 0.90, 0.3) > choice_key(0.1, 0.99, 0.3));
+        assert!(choice_key(0.31, 0.5, 0.3) > choice_key(0.29, 0.99, 0.3));
     }
 }

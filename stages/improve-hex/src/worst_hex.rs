@@ -17,7 +17,12 @@
 //! nearer, as in the smoothing, which would round the crease off); a vertex
 //! on a crease slides along it, never nearer a corner
 //! of the input than it is (or than the same gap), and a vertex at a corner stays. So sharp edges
-//! and corners stay sharp; no boundary vertex slides further than
+//! and corners stay sharp. The one exception is a polycube corner on a
+//! smooth crease (a hole's circle mapped to a square): the face quad there
+//! has two crease edges at nearly 180 degrees, flat whatever slides along
+//! the crease, so that vertex moves freely within [`CUT_REACH`] edge lengths,
+//! cutting the crease a little where that raises the worst hex. No boundary
+//! vertex slides further than
 //! [`BOUNDARY_REACH`] edge lengths, so the boundary cannot drift over a
 //! rounded edge gentler than the feature angle.
 
@@ -114,8 +119,22 @@ enum Freedom {
     Crease {
         corner_guard: f64,
     },
+    /// Anywhere within this distance of where it was: a polycube corner
+    /// on a smooth crease (see the module comment).
+    Cut {
+        reach: f64,
+    },
     Fixed,
 }
+
+/// How far, in local edge lengths, a polycube corner on a smooth crease may
+/// cut it: enough to open the flat angle of its face quad to about 140
+/// degrees, a Hausdorff cost of a fraction of an edge length.
+const CUT_REACH: f64 = 0.3;
+
+/// The angle, in degrees, between two crease edges of one boundary quad
+/// above which their common vertex is a polycube corner on a smooth crease.
+const FLAT_CORNER_DEG: f64 = 150.0;
 
 /// Raises the worst hexes of `hex` in place (see the module comment);
 /// `surface` is the input boundary (without it boundary vertices stay).
@@ -144,19 +163,17 @@ pub fn raise_minimum(
         below: [below0, below0],
         ..Ascent::default()
     };
-    let boundary = {
-        let mut b = vec![false; hex.positions.len()];
-        for q in hex_boundary(hex).quads {
-            for v in q {
-                b[v] = true;
-            }
-        }
-        b
-    };
+    let quads = hex_boundary(hex).quads;
+    let mut boundary = vec![false; hex.positions.len()];
+    for &v in quads.iter().flatten() {
+        boundary[v] = true;
+    }
     let mut freedom: Vec<Option<Freedom>> = vec![None; hex.positions.len()];
     let mut hints = Hints::default();
+    let mut flat_corner = vec![None; hex.positions.len()];
     if let Some(q) = &query {
         hold_released(hex, &adjacency, &boundary, q, &mut freedom, &mut hints);
+        flat_corner = flat_crease_corners(hex, &adjacency, &quads, q, &mut hints);
     }
     let start = hex.positions.clone();
     let mut best = (min0, below0);
@@ -173,7 +190,11 @@ pub fn raise_minimum(
         for &v in &order {
             let around = adjacency.of(v);
             let f = *freedom[v].get_or_insert_with(|| {
-                classify(hex, around, v, boundary[v], query.as_ref(), &mut hints)
+                let place = Place {
+                    on_boundary: boundary[v],
+                    flat_corner: flat_corner[v],
+                };
+                classify(hex, around, v, place, query.as_ref(), &mut hints)
             });
             if f == Freedom::Fixed {
                 continue;
@@ -274,6 +295,51 @@ fn hold_released(
     }
 }
 
+/// The vertices of a boundary quad whose two edges there run along a crease
+/// at more than [`FLAT_CORNER_DEG`] (polycube corners on a smooth crease),
+/// each with its reach: [`CUT_REACH`] local edge lengths of the mesh as the
+/// ascent starts.
+fn flat_crease_corners(
+    hex: &HexMesh,
+    adjacency: &Adjacency,
+    quads: &[[usize; 4]],
+    query: &SurfaceQuery,
+    hints: &mut Hints,
+) -> Vec<Option<f64>> {
+    let mut on_crease: Vec<Option<bool>> = vec![None; hex.positions.len()];
+    let mut is_on = |v: usize, hints: &mut Hints| {
+        *on_crease[v].get_or_insert_with(|| {
+            let h = local_length(hex, adjacency.of(v), v);
+            query.crease_distance(&hex.positions[v], &mut hints.crease) <= ON_CREASE * h
+        })
+    };
+    let cos_flat = FLAT_CORNER_DEG.to_radians().cos();
+    let mut flat = vec![None; hex.positions.len()];
+    for q in quads {
+        for i in 0..4 {
+            let (a, v, b) = (q[(i + 3) % 4], q[i], q[(i + 1) % 4]);
+            let (ea, eb) = (
+                hex.positions[a] - hex.positions[v],
+                hex.positions[b] - hex.positions[v],
+            );
+            let cos = ea.dot(&eb) / (ea.norm() * eb.norm());
+            if cos < cos_flat && is_on(v, hints) && is_on(a, hints) && is_on(b, hints) {
+                flat[v] = Some(CUT_REACH * local_length(hex, adjacency.of(v), v));
+            }
+        }
+    }
+    flat
+}
+
+/// Where a vertex is, as [`classify`] needs it.
+#[derive(Clone, Copy)]
+struct Place {
+    on_boundary: bool,
+    /// A polycube corner on a smooth crease, with its reach
+    /// ([`flat_crease_corners`]).
+    flat_corner: Option<f64>,
+}
+
 /// The last triangle, crease and corner found: the next query starts there.
 #[derive(Default)]
 struct Hints {
@@ -286,11 +352,11 @@ fn classify(
     hex: &HexMesh,
     around: &[(usize, usize)],
     v: usize,
-    on_boundary: bool,
+    place: Place,
     query: Option<&SurfaceQuery>,
     hints: &mut Hints,
 ) -> Freedom {
-    if !on_boundary {
+    if !place.on_boundary {
         return Freedom::Free;
     }
     let Some(query) = query else {
@@ -316,6 +382,8 @@ fn classify(
     let to_corner = query.corner_distance(&x, &mut hints.corner);
     if to_corner <= ON_CREASE * h {
         Freedom::Fixed
+    } else if let Some(reach) = place.flat_corner {
+        Freedom::Cut { reach }
     } else {
         Freedom::Crease {
             corner_guard: to_corner.min(gap),
@@ -361,6 +429,7 @@ impl Mover<'_, '_> {
         let within = |p: Vec3| ((p - self.start).norm() <= *reach).then_some(p);
         match self.freedom {
             Freedom::Free => Some(y),
+            Freedom::Cut { reach } => ((y - self.start).norm() <= reach).then_some(y),
             Freedom::Fixed => None,
             Freedom::Surface { crease_guard } => {
                 let q = self.query?;
@@ -401,7 +470,7 @@ impl Mover<'_, '_> {
         }
         let mut normal = Vec3::zeros();
         let g = match self.freedom {
-            Freedom::Free => g,
+            Freedom::Free | Freedom::Cut { .. } => g,
             Freedom::Fixed => return None,
             Freedom::Surface { .. } => {
                 normal = self.query?.project(x, &mut hints.surface).1;
@@ -551,6 +620,52 @@ mod tests {
         );
         for (u, b) in [0, 2, 3, 5, 6, 8, 9, 11].iter().zip(corners_before) {
             assert_eq!(hex.positions[*u], b, "corner {u} stays");
+        }
+    }
+
+    #[test]
+    fn a_polycube_corner_on_a_smooth_crease_cuts_it_a_little_and_opens() {
+        // A 2 x 2 x 1 slab whose outer vertical edge (2, 2) is pulled to
+        // (1.6, 1.6): the two outer faces of the corner hex meet at 23
+        // degrees (a smooth surface), and its top and bottom quads have two
+        // edges along the crease with them at 157 degrees. Padded and
+        // smoothed, the layer copies those quads; sliding along the crease
+        // cannot open that angle, a cut can.
+        let mut raw = grid([2, 2, 1], 1.0);
+        for p in raw.positions.iter_mut() {
+            if p.x == 2.0 && p.y == 2.0 {
+                *p = Vec3::new(1.6, 1.6, p.z);
+            }
+        }
+        let surface = surface_of(&raw);
+        let mut hex = crate::padding::pad(&raw, 0.3, 0.1).hex;
+        let options = crate::smoothing::SmoothOptions::default();
+        crate::smoothing::smooth(&mut hex, Some(&surface), &options, &no_cancel).unwrap();
+        let pulled: Vec<usize> = (0..hex.positions.len())
+            .filter(|&u| {
+                (hex.positions[u] - Vec3::new(1.6, 1.6, hex.positions[u].z)).norm() < 1e-12
+            })
+            .filter(|&u| hex.positions[u].z == 0.0 || hex.positions[u].z == 1.0)
+            .collect();
+        assert_eq!(pulled.len(), 2, "the corners of the layer, on the crease");
+        let before = hex.clone();
+        let min_before = min_sj(&hex);
+        let a = raise_minimum(
+            &mut hex,
+            Some(&surface),
+            &AscentOptions::default(),
+            &no_cancel,
+        )
+        .unwrap();
+        assert!(min_sj(&hex) > min_before + 0.05, "{min_before} -> {a:?}");
+        let adjacency = Adjacency::new(&before);
+        for &u in &pulled {
+            let moved = (hex.positions[u] - before.positions[u]).norm();
+            let h = local_length(&before, adjacency.of(u), u);
+            assert!(
+                moved > 0.01 * h && moved <= CUT_REACH * h + 1e-9,
+                "{u}: {moved} of {h}"
+            );
         }
     }
 
