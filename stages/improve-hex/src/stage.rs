@@ -4,17 +4,19 @@
 //! A layer costs quality where the raw mesh is already good: at a sharp
 //! feature the new hexes are wedges that no vertex kept on the feature can
 //! square. So by default (`pad = true`) the stage tries the layer only when
-//! the raw minimum is below the smoothing target: then the unpadded mesh,
-//! the mesh with the whole layer and, when `local_padding` finds a part of
-//! the boundary to pad, the mesh with the layer there only are smoothed and
-//! raised (the worst-hex ascent) side by side, and the one with the best
-//! worst hex is kept (the first of a tie in that order), after ranking them
-//! by which targets they reach: a worst hex at the smoothing target, then
-//! also a mean of [`GOOD_MEAN`] (rocker: the local layer, 0.36 / mean 0.93,
-//! beats the whole one, 0.40 / 0.90, whose wedges cost the mean);
+//! the raw minimum is below the smoothing target. Then the unpadded mesh and,
+//! when `local_padding` finds a part of the boundary to pad, the mesh with
+//! the layer there only are smoothed and raised (the worst-hex ascent) side
+//! by side; the mesh with the whole layer is added when there is no local
+//! one, or when neither reaches both targets (a worst hex at the smoothing
+//! target and a mean of [`GOOD_MEAN`]). They are ranked by the targets they
+//! reach, then by their worst hex, and the first is kept (the first of a tie
+//! in the order unpadded, local, whole; rocker: the local layer, 0.36 / mean
+//! 0.93, beats the whole one, 0.40 / 0.90, whose wedges cost the mean);
 //! `pad = always` forces the whole layer, `pad = false` never adds one.
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use polycube_hexex::{
@@ -249,6 +251,9 @@ fn finite(x: f64) -> Value {
 /// the target and whose mean reaches this beats one whose mean does not.
 pub const GOOD_MEAN: f64 = 0.93;
 
+/// The first part of [`choice_key`] of a candidate that reaches both targets.
+const BOTH_TARGETS: u8 = 2;
+
 /// What candidates are compared by, the larger the better: the targets
 /// reached (none; the worst hex at `target`; that and a mean of
 /// [`GOOD_MEAN`]), then the worst hex.
@@ -256,7 +261,7 @@ fn choice_key(min: f64, mean: f64, target: f64) -> (u8, f64) {
     let reached = match (min >= target, mean >= GOOD_MEAN) {
         (false, _) => 0,
         (true, false) => 1,
-        (true, true) => 2,
+        (true, true) => BOTH_TARGETS,
     };
     (reached, min)
 }
@@ -371,6 +376,78 @@ fn candidate(
     })
 }
 
+/// The candidates of `layers`, built on threads side by side, in that order.
+fn side_by_side<'a>(
+    layers: &[Layer<'a>],
+    build: &(dyn Fn(Layer<'a>) -> Result<Candidate, StageError> + Sync),
+) -> Result<Vec<Candidate>, StageError> {
+    std::thread::scope(|scope| {
+        let others: Vec<_> = layers[1..]
+            .iter()
+            .map(|&layer| scope.spawn(move || build(layer)))
+            .collect();
+        let mut all = vec![build(layers[0])];
+        all.extend(others.into_iter().map(|t| {
+            t.join().unwrap_or_else(|_| {
+                Err(StageError::Failed("padding and smoothing panicked".into()))
+            })
+        }));
+        all.into_iter().collect()
+    })
+}
+
+/// The unpadded and the `local` candidate side by side, and the whole
+/// layer only when neither reaches both targets: its wedges at every convex
+/// edge cost the mean (on the shared and cad models it never won against a
+/// candidate that did). So as not to wait for the local candidate, the whole
+/// layer starts on the unpadded candidate's thread once that one falls short,
+/// and is cancelled when the local one reaches both targets; whatever the
+/// timing, it counts only when neither did.
+fn with_whole_if_needed<'a>(
+    build: &(dyn Fn(Layer<'a>) -> Result<Candidate, StageError> + Sync),
+    local: Layer<'a>,
+    whole: &(dyn Fn(&dyn Fn() -> Result<(), StageError>) -> Result<Candidate, StageError> + Sync),
+    options: &ImproveOptions,
+    cancelled: &(dyn Fn() -> Result<(), StageError> + Sync),
+) -> Result<Vec<Candidate>, StageError> {
+    let reached = |c: &Result<Candidate, StageError>| {
+        c.as_ref()
+            .is_ok_and(|c| choice_key(c.min, c.mean, options.smoothing.target).0 == BOTH_TARGETS)
+    };
+    let enough = AtomicBool::new(false);
+    let (unpadded, local, whole) = std::thread::scope(|scope| {
+        let local = scope.spawn(|| {
+            let c = build(local);
+            if reached(&c) {
+                enough.store(true, Ordering::Relaxed);
+            }
+            c
+        });
+        let unpadded = build(Layer::None);
+        let whole = (!reached(&unpadded)).then(|| {
+            whole(&|| {
+                cancelled()?;
+                if enough.load(Ordering::Relaxed) {
+                    Err(StageError::Cancelled)
+                } else {
+                    Ok(())
+                }
+            })
+        });
+        let local = local
+            .join()
+            .unwrap_or_else(|_| Err(StageError::Failed("padding and smoothing panicked".into())));
+        (unpadded, local, whole)
+    });
+    cancelled()?;
+    let needed = !reached(&unpadded) && !reached(&local);
+    let mut built = vec![unpadded?, local?];
+    if needed {
+        built.push(whole.expect("started when the unpadded one fell short")?);
+    }
+    Ok(built)
+}
+
 /// What [`improve`] made: the final mesh and its two report sections.
 #[derive(Debug, Clone)]
 pub struct Improved {
@@ -432,27 +509,19 @@ pub fn improve(
                 .map(|&q| q < options.smoothing.target)
                 .collect();
             local = quads_to_pad(raw, &boundary_quads, &poor, options.feature_angle_deg);
-            let mut layers = vec![Layer::None, Layer::Whole];
-            if let Some(selected) = &local {
-                layers.push(Layer::Local(&boundary_quads, selected));
-            }
-            let built: Vec<Result<Candidate, StageError>> = std::thread::scope(|scope| {
-                let others: Vec<_> = layers[1..]
-                    .iter()
-                    .map(|&layer| scope.spawn(move || build(layer)))
-                    .collect();
-                let mut all = vec![build(layers[0])];
-                all.extend(others.into_iter().map(|t| {
-                    t.join().unwrap_or_else(|_| {
-                        Err(StageError::Failed("padding and smoothing panicked".into()))
-                    })
-                }));
-                all
-            });
             // All compete on their worst hex after the ascent: an unpadded
             // mesh the ascent lifts past the target can still lose to the
             // layer (the knot: 0.59 against 0.81, mean 0.73 against 0.94).
-            built.into_iter().collect::<Result<_, _>>()?
+            match &local {
+                None => side_by_side(&[Layer::None, Layer::Whole], &build)?,
+                Some(selected) => {
+                    let local = Layer::Local(&boundary_quads, selected);
+                    let whole = |cancelled: &dyn Fn() -> Result<(), StageError>| {
+                        candidate(raw, Layer::Whole, &surface, diagonal, options, cancelled)
+                    };
+                    with_whole_if_needed(&build, local, &whole, options, cancelled)?
+                }
+            }
         }
     };
     let mut tried = serde_json::Map::new();

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-use polycube_improve_hex::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
+use polycube_improve_hex::{DEFAULT_FEATURE_ANGLE, GOOD_MEAN, Surface, SurfaceQuery};
 use polycube_pipeline::{
     Params, PipelineState, Progress, RunContext, StageCache, StageError, StageKind, run_stage,
 };
@@ -46,6 +46,14 @@ fn extracted_sphere() -> Option<(Arc<polycube_mesh::PreparedMesh>, PipelineState
 
 /// A shared model run through every stage before improve_hex.
 fn extracted(name: &str) -> Option<(Arc<polycube_mesh::PreparedMesh>, PipelineState)> {
+    extracted_with(name, &Params::default())
+}
+
+/// [`extracted`] with `quantize_params` for quantization.
+fn extracted_with(
+    name: &str,
+    quantize_params: &Params,
+) -> Option<(Arc<polycube_mesh::PreparedMesh>, PipelineState)> {
     let path = model(name)?;
     let raw = polycube_mesh::io::read_path(&path).unwrap();
     let mesh = Arc::new(polycube_mesh::PreparedMesh::prepare(&raw).unwrap());
@@ -54,7 +62,12 @@ fn extracted(name: &str) -> Option<(Arc<polycube_mesh::PreparedMesh>, PipelineSt
         .into_iter()
         .filter(|k| *k < StageKind::ImproveHex)
     {
-        state = run(kind, &state, &Params::default()).unwrap();
+        let params = if kind == StageKind::Quantize {
+            quantize_params.clone()
+        } else {
+            Params::default()
+        };
+        state = run(kind, &state, &params).unwrap();
     }
     Some((mesh, state))
 }
@@ -240,8 +253,11 @@ fn the_hollow_box_is_padded_around_its_void_only() {
     let section = &improved.report["improve_hex"];
     let tried = &section["candidates"];
     let local = f(&tried["locally_padded_min_scaled_jacobian"]);
-    assert!(local > f(&tried["padded_min_scaled_jacobian"]), "{tried}");
     assert!(local > f(&tried["unpadded_min_scaled_jacobian"]), "{tried}");
+    // It reaches both targets, so the whole layer is not even tried.
+    assert!(local >= 0.3, "{tried}");
+    assert!(f(&tried["locally_padded_mean_scaled_jacobian"]) >= GOOD_MEAN);
+    assert!(tried.get("padded_min_scaled_jacobian").is_none(), "{tried}");
     assert_eq!(section["padding"]["local"], true);
     let raw = state.hex.as_ref().unwrap();
     let written = improved.hex.clone().unwrap();
@@ -263,4 +279,30 @@ fn the_hollow_box_is_padded_around_its_void_only() {
             .all(|b| b.patch != polycube_mesh::hex_mesh::NO_PATCH)
     );
     assert_hex_describes_the_final_mesh(&improved, mesh.mesh());
+}
+
+/// The coarse rocker (robustPolycube's 1329 hexes): neither the unpadded nor
+/// the local candidate reaches both targets, so the whole layer is tried
+/// too, and its better worst hex wins.
+#[test]
+fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
+    let Some((_, state)) = extracted_with("rocker", &Params::from_pairs([("hexes", "1329")]))
+    else {
+        return;
+    };
+    let improved = run(StageKind::ImproveHex, &state, &Params::default()).unwrap();
+    let section = &improved.report["improve_hex"];
+    let tried = &section["candidates"];
+    for name in ["unpadded", "locally_padded"] {
+        let reached = f(&tried[format!("{name}_min_scaled_jacobian")]) >= 0.3
+            && f(&tried[format!("{name}_mean_scaled_jacobian")]) >= GOOD_MEAN;
+        assert!(!reached, "{name}: {tried}");
+    }
+    let whole = f(&tried["padded_min_scaled_jacobian"]);
+    assert!(
+        whole > f(&tried["locally_padded_min_scaled_jacobian"]),
+        "{tried}"
+    );
+    assert_eq!(section["padding"]["local"], false);
+    assert_eq!(f(&section["final"]["min_scaled_jacobian"]), whole);
 }
