@@ -74,7 +74,9 @@ pub struct SmoothOptions {
     pub floor: f64,
     /// Sweeps over every active vertex; later sweeps only visit the vertices
     /// of hexes below `target` and their neighbours, so the cost follows the
-    /// bad places, not the mesh size.
+    /// bad places, not the mesh size. Up to as many again follow while each
+    /// raises the mean scaled Jacobian by [`MEAN_PROGRESS`]: a mesh bent far
+    /// from its polycube (the sphere) is still converging after the first.
     pub global_sweeps: usize,
     /// Scaled Jacobian below which a hex keeps its neighbourhood active after the global sweeps.
     pub target: f64,
@@ -96,6 +98,9 @@ impl Default for SmoothOptions {
 pub struct Smoothing {
     /// Sweeps run.
     pub sweeps: usize,
+    /// Of those, sweeps over every active vertex (the options' count, or up
+    /// to twice it while the mean rises by [`MEAN_PROGRESS`]).
+    pub global_sweeps: usize,
     /// Vertex steps accepted.
     pub accepted_steps: usize,
     /// Interior vertices (free).
@@ -120,6 +125,11 @@ const REST: f64 = 1e-2;
 /// Relative first-order energy change per edge length below which a vertex
 /// is not moved: the Newton step costs three more gradients.
 const STATIONARY: f64 = 1e-3;
+/// Rise of the mean scaled Jacobian in one global sweep for which another
+/// global sweep is worth its cost: the sphere rises 0.006 per sweep after 8
+/// (0.927 to 0.944 by 16), the rocker and the torus by less than 0.0005.
+pub const MEAN_PROGRESS: f64 = 0.002;
+
 /// Line-search halvings per step.
 const HALVINGS: usize = 8;
 
@@ -429,15 +439,31 @@ impl Sweeps<'_, '_> {
         // measuring every hex each sweep was a twentieth of the smoothing.
         let mut shape: Vec<f64> = (0..hex.hexes.len()).map(|h| shape_of(hex, h)).collect();
         let mut stale = vec![false; hex.hexes.len()];
+        let mean_of = |sj: &[f64]| sj.iter().sum::<f64>() / sj.len().max(1) as f64;
+        let mut global_sweeps = options.global_sweeps;
+        let mut mean = mean_of(sj);
         for sweep in 0..options.iterations {
             cancelled()?;
-            if sweep >= options.global_sweeps {
+            // The mean before the last global sweep, against the mean after it.
+            if sweep + 1 == global_sweeps {
+                mean = mean_of(sj);
+            } else if sweep == global_sweeps && global_sweeps < 2 * options.global_sweeps {
+                let now = mean_of(sj);
+                if now >= mean + MEAN_PROGRESS {
+                    global_sweeps += 1;
+                    mean = now;
+                }
+            }
+            if sweep >= global_sweeps {
                 restrict_to_bad(hex, self.adjacency, &sj, options.target, &mut active);
             }
             if !active.iter().any(|a| *a) {
                 break;
             }
             out.sweeps += 1;
+            if sweep < global_sweeps {
+                out.global_sweeps += 1;
+            }
             for (h, stale) in stale.iter_mut().enumerate().filter(|(_, s)| **s) {
                 shape[h] = shape_of(hex, h);
                 *stale = false;
@@ -683,6 +709,40 @@ mod tests {
         assert!((hex.positions[v].z - 2.0).abs() < 1e-12);
         assert!(s.max_sliding_distance < 1e-12, "{}", s.max_sliding_distance);
         assert!((hex.positions[v] - Vec3::new(2.0, 2.0, 2.0)).norm() < 0.1);
+    }
+
+    #[test]
+    fn global_sweeps_go_on_while_the_mean_still_rises() {
+        // Every interior vertex of a 6^3 grid shifted by a smooth field:
+        // two global sweeps do not undo it, so more follow, at most two more.
+        let mut hex = grid([6, 6, 6], 1.0);
+        for p in hex.positions.iter_mut() {
+            let interior = [p.x, p.y, p.z].iter().all(|c| *c > 0.5 && *c < 5.5);
+            if interior {
+                let s = (p.x * 0.5).sin() * (p.y * 0.5).sin() * (p.z * 0.5).sin();
+                *p += Vec3::new(0.45, -0.3, 0.35) * s;
+            }
+        }
+        let options = SmoothOptions {
+            global_sweeps: 2,
+            ..SmoothOptions::default()
+        };
+        let before = mean_sj(&hex);
+        let s = smooth(&mut hex, None, &options, &no_cancel).unwrap();
+        assert!(s.global_sweeps > 2 && s.global_sweeps <= 4, "{s:?}");
+        assert!(
+            mean_sj(&hex) > before + 0.02,
+            "{before} -> {}",
+            mean_sj(&hex)
+        );
+    }
+
+    fn mean_sj(hex: &HexMesh) -> f64 {
+        let n = hex.hexes.len() as f64;
+        (0..hex.hexes.len())
+            .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
+            .sum::<f64>()
+            / n
     }
 
     #[test]

@@ -281,6 +281,7 @@ fn min_scaled_jacobian(hex: &HexMesh) -> f64 {
 fn smoothing_json(s: &Smoothing, diagonal: f64) -> Value {
     json!({
         "sweeps": s.sweeps,
+        "global_sweeps": s.global_sweeps,
         "accepted_steps": s.accepted_steps,
         "interior_vertices": s.interior_vertices,
         "sliding_vertices": s.sliding_vertices,
