@@ -664,7 +664,7 @@ fn newton_direction(hess: &Matrix3, g: &Vec3) -> Option<Vec3> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_meshes::{grid, min_sj, no_cancel, surface_of};
+    use crate::test_meshes::{grid, mean_sj, min_sj, no_cancel, surface_of};
 
     #[test]
     fn an_inverted_interior_vertex_is_untangled_and_the_boundary_stays_put() {
@@ -735,14 +735,6 @@ mod tests {
             "{before} -> {}",
             mean_sj(&hex)
         );
-    }
-
-    fn mean_sj(hex: &HexMesh) -> f64 {
-        let n = hex.hexes.len() as f64;
-        (0..hex.hexes.len())
-            .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
-            .sum::<f64>()
-            / n
     }
 
     #[test]

@@ -60,7 +60,7 @@ pub const PARAMETERS: [ParamSpec; 9] = [
         "iterations",
         ParamType::Unsigned,
         "40",
-        "smoothing sweeps (the first 8 over the whole mesh)",
+        "smoothing sweeps (the first 8 to 16 over the whole mesh)",
     ),
     ParamSpec::new(
         "raise_rounds",
@@ -310,6 +310,13 @@ struct Candidate {
     ascent: Value,
 }
 
+impl Candidate {
+    /// What it is ranked by ([`choice_key`]).
+    fn key(&self, target: f64) -> (u8, f64) {
+        choice_key(self.min, self.mean, target)
+    }
+}
+
 /// The boundary layer a candidate gets.
 #[derive(Clone, Copy)]
 enum Layer<'a> {
@@ -405,35 +412,37 @@ fn side_by_side<'a>(
 /// and is cancelled when the local one reaches both targets; whatever the
 /// timing, it counts only when neither did.
 fn with_whole_if_needed<'a>(
-    build: &(dyn Fn(Layer<'a>) -> Result<Candidate, StageError> + Sync),
+    build: &(
+         dyn Fn(Layer<'a>, &dyn Fn() -> Result<(), StageError>) -> Result<Candidate, StageError>
+             + Sync
+     ),
     local: Layer<'a>,
-    whole: &(dyn Fn(&dyn Fn() -> Result<(), StageError>) -> Result<Candidate, StageError> + Sync),
-    options: &ImproveOptions,
+    target: f64,
     cancelled: &(dyn Fn() -> Result<(), StageError> + Sync),
 ) -> Result<Vec<Candidate>, StageError> {
     let reached = |c: &Result<Candidate, StageError>| {
-        c.as_ref()
-            .is_ok_and(|c| choice_key(c.min, c.mean, options.smoothing.target).0 == BOTH_TARGETS)
+        c.as_ref().is_ok_and(|c| c.key(target).0 == BOTH_TARGETS)
     };
     let enough = AtomicBool::new(false);
     let (unpadded, local, whole) = std::thread::scope(|scope| {
         let local = scope.spawn(|| {
-            let c = build(local);
+            let c = build(local, cancelled);
             if reached(&c) {
                 enough.store(true, Ordering::Relaxed);
             }
             c
         });
-        let unpadded = build(Layer::None);
+        let unpadded = build(Layer::None, cancelled);
         let whole = (!reached(&unpadded)).then(|| {
-            whole(&|| {
+            let not_needed = || {
                 cancelled()?;
                 if enough.load(Ordering::Relaxed) {
                     Err(StageError::Cancelled)
                 } else {
                     Ok(())
                 }
-            })
+            };
+            build(Layer::Whole, &not_needed)
         });
         let local = local
             .join()
@@ -491,7 +500,10 @@ pub fn improve(
     let diagonal = bounding_box_diagonal(input);
 
     let start = Instant::now();
-    let build = |layer: Layer| candidate(raw, layer, &surface, diagonal, options, cancelled);
+    let build_with = |layer: Layer, cancelled: &dyn Fn() -> Result<(), StageError>| {
+        candidate(raw, layer, &surface, diagonal, options, cancelled)
+    };
+    let build = |layer: Layer| build_with(layer, cancelled);
     // The first candidate, and the padded ones when they compete with it.
     // Smoothing never lowers the minimum: from a raw minimum at the target
     // the unpadded result reaches it too and the layer is never tried.
@@ -510,17 +522,14 @@ pub fn improve(
                 .map(|&q| q < options.smoothing.target)
                 .collect();
             local = quads_to_pad(raw, &boundary_quads, &poor, options.feature_angle_deg);
-            // All compete on their worst hex after the ascent: an unpadded
-            // mesh the ascent lifts past the target can still lose to the
-            // layer (the knot: 0.59 against 0.81, mean 0.73 against 0.94).
+            // All compete after the ascent: an unpadded mesh the ascent
+            // lifts past the target can still lose to the layer (the knot:
+            // 0.59 against 0.81, mean 0.73 against 0.94).
             match &local {
                 None => side_by_side(&[Layer::None, Layer::Whole], &build)?,
                 Some(selected) => {
                     let local = Layer::Local(&boundary_quads, selected);
-                    let whole = |cancelled: &dyn Fn() -> Result<(), StageError>| {
-                        candidate(raw, Layer::Whole, &surface, diagonal, options, cancelled)
-                    };
-                    with_whole_if_needed(&build, local, &whole, options, cancelled)?
+                    with_whole_if_needed(&build_with, local, options.smoothing.target, cancelled)?
                 }
             }
         }
@@ -535,10 +544,16 @@ pub fn improve(
         tried.insert(format!("{name}_min_scaled_jacobian"), finite(c.min));
         tried.insert(format!("{name}_mean_scaled_jacobian"), finite(c.mean));
     }
-    let key = |c: &Candidate| choice_key(c.min, c.mean, options.smoothing.target);
+    let target = options.smoothing.target;
     let mut best = candidates
         .into_iter()
-        .reduce(|best, c| if key(&c) > key(&best) { c } else { best })
+        .reduce(|best, c| {
+            if c.key(target) > best.key(target) {
+                c
+            } else {
+                best
+            }
+        })
         .expect("at least one candidate");
     // Flat even with the layer: the last resort lets the boundary of those
     // hexes leave the surface a little (smoothing::release_flat).
@@ -603,7 +618,7 @@ pub fn improve(
 /// The built-in `improve_hex` stage. Parameters: `enabled` (default true;
 /// false passes the extracted mesh through and reports it), `pad` (true:
 /// where it helps; always; false), `smooth` (true), `iterations` (40 sweeps,
-/// the first 8 over the whole mesh), `depth` (0.3 boundary edge lengths),
+/// the first 8 to 16 over the whole mesh), `depth` (0.3 boundary edge lengths),
 /// `floor` (0.1), `feature_angle` (35 degrees).
 pub struct PadAndSmooth;
 

@@ -12,11 +12,18 @@ pub fn no_cancel() -> Result<(), StageError> {
     Ok(())
 }
 
+fn scaled_jacobians(hex: &HexMesh) -> impl Iterator<Item = f64> + '_ {
+    (0..hex.hexes.len()).map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
+}
+
 /// The smallest scaled Jacobian of `hex`.
 pub fn min_sj(hex: &HexMesh) -> f64 {
-    (0..hex.hexes.len())
-        .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
-        .fold(f64::INFINITY, f64::min)
+    scaled_jacobians(hex).fold(f64::INFINITY, f64::min)
+}
+
+/// The mean scaled Jacobian of `hex`.
+pub fn mean_sj(hex: &HexMesh) -> f64 {
+    scaled_jacobians(hex).sum::<f64>() / hex.hexes.len().max(1) as f64
 }
 
 /// The boundary of `hex` as an input surface (two triangles per quad).

@@ -128,8 +128,9 @@ enum Freedom {
 }
 
 /// How far, in local edge lengths, a polycube corner on a smooth crease may
-/// cut it: enough to open the flat angle of its face quad to about 140
-/// degrees, a Hausdorff cost of a fraction of an edge length.
+/// cut it: moved that far across the crease it opens the flat angle of its
+/// face quad to about 145 degrees, for a Hausdorff cost of a fraction of an
+/// edge length.
 const CUT_REACH: f64 = 0.3;
 
 /// The angle, in degrees, between two crease edges of one boundary quad
