@@ -30,6 +30,7 @@ use polycube_pipeline::{
 };
 use serde_json::{Value, json};
 
+use crate::crease_snapping::{CreaseSnapping, snap_to_creases};
 use crate::local_padding::quads_to_pad;
 use crate::padding::{DEFAULT_DEPTH, pad, pad_quads};
 use crate::smoothing::{RELEASE_BELOW, SmoothOptions, Smoothing, release_flat, smooth};
@@ -37,7 +38,7 @@ use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface};
 use crate::worst_hex::{Ascent, AscentOptions, raise_minimum};
 
 /// The parameters `improve_hex` reads.
-pub const PARAMETERS: [ParamSpec; 9] = [
+pub const PARAMETERS: [ParamSpec; 10] = [
     ParamSpec::new(
         "enabled",
         ParamType::Bool,
@@ -49,6 +50,12 @@ pub const PARAMETERS: [ParamSpec; 9] = [
         ParamType::Choice(&["true", "always", "false"]),
         "true",
         "a boundary layer: where it helps, always or never",
+    ),
+    ParamSpec::new(
+        "snap_creases",
+        ParamType::Bool,
+        "true",
+        "put hex edges on the input creases the extracted boundary cuts across",
     ),
     ParamSpec::new(
         "smooth",
@@ -111,6 +118,9 @@ pub enum PadMode {
 pub struct ImproveOptions {
     /// When to add the boundary layer.
     pub pad: PadMode,
+    /// Snap hex edges onto the input creases the raw boundary cuts across
+    /// ([`snap_to_creases`]).
+    pub snap_creases: bool,
     /// Smooth (else padding only).
     pub smooth: bool,
     /// Inward offset of the old boundary, in mean boundary edge lengths.
@@ -128,6 +138,7 @@ impl Default for ImproveOptions {
     fn default() -> Self {
         ImproveOptions {
             pad: PadMode::WhereItHelps,
+            snap_creases: true,
             smooth: true,
             depth: DEFAULT_DEPTH,
             feature_angle_deg: DEFAULT_FEATURE_ANGLE,
@@ -154,6 +165,7 @@ impl ImproveOptions {
         };
         let o = ImproveOptions {
             pad,
+            snap_creases: params.bool("snap_creases", d.snap_creases)?,
             smooth: params.bool("smooth", d.smooth)?,
             depth: params.f64("depth", d.depth)?,
             feature_angle_deg: params.f64("feature_angle", d.feature_angle_deg)?,
@@ -287,6 +299,17 @@ fn smoothing_json(s: &Smoothing, diagonal: f64) -> Value {
         "sliding_vertices": s.sliding_vertices,
         "fixed_vertices": s.fixed_vertices,
         "max_sliding_distance_rel": finite(s.max_sliding_distance / diagonal),
+    })
+}
+
+fn snapping_json(s: &CreaseSnapping, enabled: bool) -> Value {
+    json!({
+        "enabled": enabled,
+        "chains": s.chains,
+        "followed": s.followed,
+        "snapped": s.snapped,
+        "left": s.left,
+        "moved_vertices": s.moved_vertices,
     })
 }
 
@@ -500,6 +523,20 @@ pub fn improve(
     let diagonal = bounding_box_diagonal(input);
 
     let start = Instant::now();
+    let (snapped, snapping) = if options.snap_creases {
+        let mut snapped = raw.clone();
+        let snapping = snap_to_creases(&mut snapped, &surface);
+        (snapped, snapping)
+    } else {
+        (raw.clone(), CreaseSnapping::default())
+    };
+    let raw_min = if snapping.moved_vertices > 0 {
+        min_scaled_jacobian(&snapped)
+    } else {
+        raw_min
+    };
+    let raw = &snapped;
+    cancelled()?;
     let build_with = |layer: Layer, cancelled: &dyn Fn() -> Result<(), StageError>| {
         candidate(raw, layer, &surface, diagonal, options, cancelled)
     };
@@ -586,6 +623,7 @@ pub fn improve(
         "smoothed": options.smooth,
         "raw": raw_figures,
         "final": figures(&final_quality),
+        "crease_snapping": snapping_json(&snapping, options.snap_creases),
         "candidates": tried,
         "padding": best.padding,
         "smoothing": best.smoothing,
@@ -597,6 +635,7 @@ pub fn improve(
                 PadMode::WhereItHelps => "true",
                 PadMode::Always => "always",
             },
+            "snap_creases": options.snap_creases,
             "depth": options.depth,
             "iterations": options.smoothing.iterations,
             "raise_rounds": options.ascent.rounds,

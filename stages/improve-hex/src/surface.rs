@@ -28,6 +28,9 @@ pub struct Surface {
     /// a crease turns by more than the feature angle, each as `[p, p, p]`.
     /// A vertex there keeps its place; elsewhere on a crease it may slide along it.
     pub corners: Vec<Triangle>,
+    /// The creases as polylines from corner to corner; a closed loop without
+    /// a corner is split in two halves, so every chain has two distinct ends.
+    pub chains: Vec<Vec<Vec3>>,
 }
 
 impl Surface {
@@ -69,26 +72,91 @@ impl Surface {
                 crease_ends.entry(b).or_default().push(a);
             }
         }
-        let mut corners: Vec<Triangle> = crease_ends
+        let is_corner: HashMap<usize, bool> = crease_ends
             .iter()
-            .filter(|(v, ends)| {
+            .map(|(&v, ends)| {
                 let turn = || {
-                    let d = |u: usize| (positions[u] - positions[**v]).normalize();
+                    let d = |u: usize| (positions[u] - positions[v]).normalize();
                     // Straight on: the two segments point opposite ways.
                     -d(ends[0]).dot(&d(ends[1])) < cos_limit
                 };
-                ends.len() != 2 || turn()
+                (v, ends.len() != 2 || turn())
             })
+            .collect();
+        let mut corners: Vec<Triangle> = is_corner
+            .iter()
+            .filter(|(_, corner)| **corner)
             .map(|(v, _)| [positions[*v]; 3])
             .collect();
         sort_triangles(&mut corners);
         sort_triangles(&mut creases);
+        let chains = crease_chains(&crease_ends, &is_corner)
+            .into_iter()
+            .map(|chain| chain.into_iter().map(|v| positions[v]).collect())
+            .collect();
         Surface {
             triangles: triangles.iter().map(|t| t.map(|v| positions[v])).collect(),
             creases,
             corners,
+            chains,
         }
     }
+}
+
+/// The crease graph `ends` (vertex to the crease vertices it is joined to)
+/// as vertex chains from corner to corner, in a deterministic order; a
+/// closed loop without a corner becomes two halves.
+fn crease_chains(
+    ends: &HashMap<usize, Vec<usize>>,
+    is_corner: &HashMap<usize, bool>,
+) -> Vec<Vec<usize>> {
+    let mut vertices: Vec<usize> = ends.keys().copied().collect();
+    vertices.sort_unstable();
+    let mut walked: std::collections::HashSet<(usize, usize)> = Default::default();
+    let key = |a: usize, b: usize| (a.min(b), a.max(b));
+    let mut chains = Vec::new();
+    let walk = |start: usize, next: usize, walked: &mut std::collections::HashSet<_>| {
+        let mut chain = vec![start];
+        let (mut previous, mut current) = (start, next);
+        walked.insert(key(start, next));
+        loop {
+            chain.push(current);
+            if is_corner[&current] || current == start {
+                return chain;
+            }
+            // Not a corner: exactly two ends, one of them where it came from.
+            let e = &ends[&current];
+            let following = if e[0] == previous { e[1] } else { e[0] };
+            if !walked.insert(key(current, following)) {
+                return chain;
+            }
+            (previous, current) = (current, following);
+        }
+    };
+    // Open chains first, from each corner; what is left are closed loops.
+    for pass in [true, false] {
+        for &v in &vertices {
+            if is_corner[&v] != pass {
+                continue;
+            }
+            let mut next: Vec<usize> = ends[&v].clone();
+            next.sort_unstable();
+            for n in next {
+                if walked.contains(&key(v, n)) {
+                    continue;
+                }
+                let chain = walk(v, n, &mut walked);
+                if chain.first() == chain.last() && chain.len() > 3 {
+                    let half = chain.len() / 2;
+                    chains.push(chain[..=half].to_vec());
+                    chains.push(chain[half..].to_vec());
+                } else if chain.first() != chain.last() {
+                    chains.push(chain);
+                }
+            }
+        }
+    }
+    chains
 }
 
 /// Deterministic order, whatever the hash map's.
@@ -183,6 +251,12 @@ mod tests {
         assert_eq!(s.triangles.len(), 12);
         assert_eq!(s.creases.len(), 12);
         assert_eq!(s.corners.len(), 8, "three creases meet at each corner");
+        assert_eq!(s.chains.len(), 12, "one chain per edge of the cube");
+        assert!(
+            s.chains
+                .iter()
+                .all(|c| c.len() == 2 && (c[0] - c[1]).norm() == 2.0)
+        );
         let q = SurfaceQuery::new(&s);
         let mut hint = 0;
         // The centre of a face is one unit from the nearest edge; a point on an edge is on a crease.

@@ -306,3 +306,43 @@ fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
     assert_eq!(section["padding"]["local"], false);
     assert_eq!(f(&section["final"]["min_scaled_jacobian"]), whole);
 }
+
+/// The nut: its hexagon maps to the polycube's square, so two of its
+/// vertical edges (and the chamfer's corners) lie inside polycube faces and
+/// the extracted boundary cuts across them. Snapping hex edges onto those
+/// creases brings the boundary nearer the input (Hausdorff distance 1.49% of
+/// the diagonal without, 0.98% with), every hex stays above the target and
+/// nothing else changes: same hexes, closed boundary on the input.
+#[test]
+fn the_nuts_edges_inside_polycube_faces_get_hex_edges_snapped_onto_them() {
+    let Some((mesh, state)) = extracted("nut") else {
+        return;
+    };
+    let off = Params::from_pairs([("snap_creases", "false")]);
+    let unsnapped = run(StageKind::ImproveHex, &state, &off).unwrap();
+    let snapped = run(StageKind::ImproveHex, &state, &Params::default()).unwrap();
+    let snapping = &snapped.report["improve_hex"]["crease_snapping"];
+    assert!(snapping["snapped"].as_u64().unwrap() > 0, "{snapping}");
+    assert!(
+        snapping["moved_vertices"].as_u64().unwrap() > 0,
+        "{snapping}"
+    );
+    assert_eq!(
+        unsnapped.report["improve_hex"]["crease_snapping"]["enabled"],
+        false
+    );
+    let hausdorff = |s: &PipelineState| f(&s.report["hex"]["hausdorff_rel"]);
+    assert!(
+        hausdorff(&snapped) < 0.8 * hausdorff(&unsnapped),
+        "{} against {}",
+        hausdorff(&snapped),
+        hausdorff(&unsnapped)
+    );
+    assert!(hausdorff(&snapped) < 0.01, "{}", hausdorff(&snapped));
+    assert!(f(&snapped.report["hex"]["min_scaled_jacobian"]) >= 0.3);
+    assert_eq!(
+        snapped.hex.as_ref().unwrap().hexes.len(),
+        unsnapped.hex.as_ref().unwrap().hexes.len()
+    );
+    assert_hex_describes_the_final_mesh(&snapped, mesh.mesh());
+}

@@ -1,0 +1,533 @@
+//! Hex edges onto the input creases the hex boundary cuts across (Sec. 10;
+//! issue 11, the Hausdorff target).
+//!
+//! A polycube has fewer corners than a machined part: a hexagon's six sides
+//! map to a square's four, so two of its vertical edges lie inside polycube
+//! faces, and so do the flanks of gear teeth. Extraction puts the hex
+//! vertices on the input surface but no hex edge on such a crease, so the
+//! boundary quads chamfer it by up to half an edge (nut 1.5% of the
+//! diagonal). Here each crease chain (corner to corner) the hex boundary does
+//! not follow gets the boundary edge path nearest to it, a shortest path in
+//! a tube around the chain, snapped onto it; the smoothing then keeps those
+//! vertices on the crease like any other crease vertex.
+//!
+//! A path vertex is snapped only where that is safe: not where the path
+//! turns inside a quad (a staircase across a diagonal crease would flatten
+//! the quad there), not when it lies on another crease or a corner, not out
+//! of order along the chain, and only if no hex around it drops below the
+//! smaller of its scaled Jacobian before and [`SNAP_FLOOR`]. An end goes to
+//! the chain's corner. The snap of a chain is kept only if it brings the
+//! boundary nearer the input there: the largest distance between the quads
+//! around the chain and the input (both ways) must not grow and their sum
+//! must shrink. Otherwise the chain is left cut across, as before.
+
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, HashMap, HashSet};
+
+use polycube_hexex::hausdorff::{Triangle, closest_point_on_triangle};
+use polycube_hexex::hex_boundary;
+use polycube_mesh::quality::hex_scaled_jacobian;
+use polycube_mesh::{HexMesh, Vec3};
+
+use crate::smoothing::ON_CREASE;
+use crate::surface::{Surface, SurfaceQuery};
+
+/// How far from a chain, in local boundary edge lengths, the path may run:
+/// a crease parallel to a grid line lies within half an edge of one.
+pub const TUBE: f64 = 0.75;
+
+/// The scaled Jacobian a snap may take a hex down to (unless it was lower).
+pub const SNAP_FLOOR: f64 = 0.3;
+
+/// Weight of the distance to the chain against the length of the path.
+const CLOSENESS: f64 = 4.0;
+
+/// What [`snap_to_creases`] did.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct CreaseSnapping {
+    /// Crease chains of the input.
+    pub chains: usize,
+    /// Chains the hex boundary followed already.
+    pub followed: usize,
+    /// Chains a boundary path was snapped onto.
+    pub snapped: usize,
+    /// Chains left cut across (no safe path).
+    pub left: usize,
+    /// Vertices moved.
+    pub moved_vertices: usize,
+}
+
+/// The closest point of the polyline `chain` to `x`: distance, arc length
+/// along the chain and the point.
+fn closest_on_chain(chain: &[Vec3], x: &Vec3) -> (f64, f64, Vec3) {
+    let mut best = (f64::INFINITY, 0.0, chain[0]);
+    let mut along = 0.0;
+    for w in chain.windows(2) {
+        let d = w[1] - w[0];
+        let len2 = d.norm_squared();
+        let t = if len2 > 0.0 {
+            ((x - w[0]).dot(&d) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let p = w[0] + d * t;
+        let dist = (x - p).norm();
+        if dist < best.0 {
+            best = (dist, along + t * len2.sqrt(), p);
+        }
+        along += len2.sqrt();
+    }
+    best
+}
+
+/// The boundary of a hex mesh as a graph: edges, the quads at each edge and
+/// each boundary vertex's mean edge length.
+struct BoundaryGraph {
+    neighbours: HashMap<usize, Vec<usize>>,
+    quads_at_edge: HashMap<(usize, usize), Vec<usize>>,
+    quads_at_vertex: HashMap<usize, Vec<usize>>,
+    quads: Vec<[usize; 4]>,
+    length: HashMap<usize, f64>,
+}
+
+fn edge_key(a: usize, b: usize) -> (usize, usize) {
+    (a.min(b), a.max(b))
+}
+
+impl BoundaryGraph {
+    fn new(hex: &HexMesh) -> Self {
+        let quads = hex_boundary(hex).quads;
+        let mut quads_at_edge: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
+        let mut quads_at_vertex: HashMap<usize, Vec<usize>> = HashMap::new();
+        for (i, q) in quads.iter().enumerate() {
+            for k in 0..4 {
+                quads_at_vertex.entry(q[k]).or_default().push(i);
+                quads_at_edge
+                    .entry(edge_key(q[k], q[(k + 1) % 4]))
+                    .or_default()
+                    .push(i);
+            }
+        }
+        let mut neighbours: HashMap<usize, Vec<usize>> = HashMap::new();
+        let mut sum: HashMap<usize, (f64, usize)> = HashMap::new();
+        let mut edges: Vec<_> = quads_at_edge.keys().copied().collect();
+        edges.sort_unstable();
+        for (a, b) in edges {
+            let len = (hex.positions[a] - hex.positions[b]).norm();
+            for (u, v) in [(a, b), (b, a)] {
+                neighbours.entry(u).or_default().push(v);
+                let s = sum.entry(u).or_default();
+                s.0 += len;
+                s.1 += 1;
+            }
+        }
+        let length = sum
+            .into_iter()
+            .map(|(v, (s, n))| (v, s / n as f64))
+            .collect();
+        BoundaryGraph {
+            neighbours,
+            quads_at_edge,
+            quads_at_vertex,
+            quads,
+            length,
+        }
+    }
+
+    /// Whether some quad holds both edges `a-b` and `b-c` (the path turns in it).
+    fn turns(&self, a: usize, b: usize, c: usize) -> bool {
+        let (Some(first), Some(second)) = (
+            self.quads_at_edge.get(&edge_key(a, b)),
+            self.quads_at_edge.get(&edge_key(b, c)),
+        ) else {
+            return true;
+        };
+        first.iter().any(|q| second.contains(q))
+    }
+}
+
+/// The shortest path from `from` to `to` through the vertices of `tube`
+/// (vertex to its distance from the chain), each edge costing its length
+/// stretched by how far its ends are from the chain.
+fn path_in_tube(
+    hex: &HexMesh,
+    graph: &BoundaryGraph,
+    tube: &HashMap<usize, f64>,
+    from: usize,
+    to: usize,
+) -> Option<Vec<usize>> {
+    let cost = |u: usize, v: usize| {
+        let len = (hex.positions[u] - hex.positions[v]).norm();
+        let off = tube[&u] / graph.length[&u] + tube[&v] / graph.length[&v];
+        len * (1.0 + CLOSENESS * off)
+    };
+    let mut best: HashMap<usize, (f64, usize)> = HashMap::from([(from, (0.0, from))]);
+    // Costs are not negative, so their bits sort as they do.
+    let mut queue = BinaryHeap::from([Reverse((0.0f64.to_bits(), from))]);
+    let mut done = HashSet::new();
+    while let Some(Reverse((bits, u))) = queue.pop() {
+        if !done.insert(u) {
+            continue;
+        }
+        if u == to {
+            let mut path = vec![to];
+            while *path.last()? != from {
+                path.push(best[path.last()?].1);
+            }
+            path.reverse();
+            return Some(path);
+        }
+        for &v in &graph.neighbours[&u] {
+            if !tube.contains_key(&v) || done.contains(&v) {
+                continue;
+            }
+            let dv = f64::from_bits(bits) + cost(u, v);
+            if best.get(&v).is_none_or(|b| dv < b.0) {
+                best.insert(v, (dv, u));
+                queue.push(Reverse((dv.to_bits(), v)));
+            }
+        }
+    }
+    None
+}
+
+/// Snaps a boundary path of `hex` onto every crease chain of `surface` it
+/// cuts across, where that is safe and brings the boundary nearer the input
+/// there (see the module comment).
+pub fn snap_to_creases(hex: &mut HexMesh, surface: &Surface) -> CreaseSnapping {
+    let mut report = CreaseSnapping {
+        chains: surface.chains.len(),
+        ..Default::default()
+    };
+    if surface.chains.is_empty() {
+        return report;
+    }
+    let graph = BoundaryGraph::new(hex);
+    let query = SurfaceQuery::new(surface);
+    let mut boundary: Vec<usize> = graph.length.keys().copied().collect();
+    boundary.sort_unstable();
+    let mut hexes_at: Vec<Vec<usize>> = vec![Vec::new(); hex.positions.len()];
+    for (h, cell) in hex.hexes.iter().enumerate() {
+        for &v in cell {
+            hexes_at[v].push(h);
+        }
+    }
+    let longest = graph.length.values().fold(0.0f64, |a, &b| a.max(b));
+    let mut hint = 0;
+    let on_crease: HashMap<usize, bool> = boundary
+        .iter()
+        .map(|&v| {
+            let d = query.crease_distance(&hex.positions[v], &mut hint);
+            (v, d <= ON_CREASE * graph.length[&v])
+        })
+        .collect();
+    let mut moved: HashSet<usize> = HashSet::new();
+    for chain in &surface.chains {
+        let (lo, hi) = chain.iter().fold(
+            (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        let reach = TUBE * longest;
+        let mut tube: Vec<(usize, f64)> = boundary
+            .iter()
+            .filter(|&&v| {
+                let x = hex.positions[v];
+                (0..3).all(|i| x[i] >= lo[i] - reach && x[i] <= hi[i] + reach)
+            })
+            .filter_map(|&v| {
+                let d = closest_on_chain(chain, &hex.positions[v]).0;
+                (d <= TUBE * graph.length[&v]).then_some((v, d))
+            })
+            .collect();
+        tube.sort_unstable_by_key(|t| t.0);
+        let ends = (
+            path_end(hex, &graph, &tube, &chain[0]),
+            path_end(hex, &graph, &tube, &chain[chain.len() - 1]),
+        );
+        let tube: HashMap<usize, f64> = tube.into_iter().collect();
+        let (Some(from), Some(to)) = ends else {
+            report.left += 1;
+            continue;
+        };
+        let Some(path) = (from != to)
+            .then(|| path_in_tube(hex, &graph, &tube, from, to))
+            .flatten()
+        else {
+            report.left += 1;
+            continue;
+        };
+        if path.iter().all(|v| tube[v] <= ON_CREASE * graph.length[v]) {
+            report.followed += 1;
+            continue;
+        }
+        let targets = snapped_positions(hex, &graph, &query, &on_crease, &moved, chain, &path);
+        let mut nearby: Vec<usize> = tube
+            .keys()
+            .flat_map(|v| graph.quads_at_vertex[v].iter().copied())
+            .collect();
+        nearby.sort_unstable();
+        nearby.dedup();
+        let before = local_distance(hex, &graph.quads, &nearby, chain, &query);
+        let mut snapped = Vec::new();
+        for (v, x) in targets {
+            if safe_move(hex, &hexes_at, v, x) {
+                snapped.push((v, hex.positions[v]));
+                hex.positions[v] = x;
+            }
+        }
+        let after = local_distance(hex, &graph.quads, &nearby, chain, &query);
+        if !snapped.is_empty() && after.0 <= before.0 && after.1 < before.1 {
+            moved.extend(snapped.iter().map(|s| s.0));
+            report.snapped += 1;
+        } else {
+            for (v, x) in snapped {
+                hex.positions[v] = x;
+            }
+            report.left += 1;
+        }
+    }
+    report.moved_vertices = moved.len();
+    report
+}
+
+/// The vertex of `tube` a path to the chain's end `p` starts from: the
+/// nearest that is on the chain already, if one is within its edge length
+/// of `p` (so a path does not leave a crease it follows for the last step),
+/// else the nearest.
+fn path_end(
+    hex: &HexMesh,
+    graph: &BoundaryGraph,
+    tube: &[(usize, f64)],
+    p: &Vec3,
+) -> Option<usize> {
+    let distance = |v: usize| (hex.positions[v] - p).norm();
+    let nearest = |on_chain: bool| {
+        tube.iter()
+            .filter(|(v, d)| !on_chain || *d <= ON_CREASE * graph.length[v])
+            .map(|t| t.0)
+            .min_by(|&a, &b| distance(a).total_cmp(&distance(b)))
+    };
+    nearest(true)
+        .filter(|&v| distance(v) <= graph.length[&v])
+        .or_else(|| nearest(false))
+}
+
+/// Points along `chain`: its vertices and the midpoints of its segments.
+fn chain_samples(chain: &[Vec3]) -> impl Iterator<Item = Vec3> + '_ {
+    chain
+        .iter()
+        .copied()
+        .chain(chain.windows(2).map(|w| (w[0] + w[1]) / 2.0))
+}
+
+/// The two-sided distance between the boundary quads `nearby` and the input
+/// around `chain`, its largest and its sum over the samples: the chain
+/// samples' distances to those quads, and the distances of a 3 x 3 lattice
+/// on each quad to the input surface.
+fn local_distance(
+    hex: &HexMesh,
+    quads: &[[usize; 4]],
+    nearby: &[usize],
+    chain: &[Vec3],
+    query: &SurfaceQuery,
+) -> (f64, f64) {
+    let triangles: Vec<Triangle> = nearby
+        .iter()
+        .flat_map(|&q| {
+            let [a, b, c, d] = quads[q].map(|v| hex.positions[v]);
+            [[a, b, c], [a, c, d]]
+        })
+        .collect();
+    let (mut max, mut sum) = (0.0f64, 0.0);
+    let mut add = |d: f64| {
+        max = max.max(d);
+        sum += d;
+    };
+    for x in chain_samples(chain) {
+        add(triangles
+            .iter()
+            .map(|t| (closest_point_on_triangle(&x, t) - x).norm())
+            .fold(f64::INFINITY, f64::min));
+    }
+    let mut hint = 0;
+    for &q in nearby {
+        let [a, b, c, d] = quads[q].map(|v| hex.positions[v]);
+        for (u, w) in [0.0, 0.5, 1.0]
+            .into_iter()
+            .flat_map(|u| [0.0, 0.5, 1.0].map(|w| (u, w)))
+        {
+            let x = a * ((1.0 - u) * (1.0 - w))
+                + b * (u * (1.0 - w))
+                + c * (u * w)
+                + d * ((1.0 - u) * w);
+            add(query.distance(&x, &mut hint));
+        }
+    }
+    (max, sum)
+}
+
+/// Where the vertices of `path` go on `chain`: the closest point, the ends
+/// to the chain's ends. A vertex is left out where the path turns in a quad
+/// (snapping it would flatten the quad), when it lies on another crease
+/// inside the path, or on a corner, or was moved onto another chain, and
+/// when its place would not come after the previous one's along the chain.
+fn snapped_positions(
+    hex: &HexMesh,
+    graph: &BoundaryGraph,
+    query: &SurfaceQuery,
+    on_crease: &HashMap<usize, bool>,
+    moved: &HashSet<usize>,
+    chain: &[Vec3],
+    path: &[usize],
+) -> Vec<(usize, Vec3)> {
+    let mut hint = 0;
+    let mut targets = Vec::with_capacity(path.len());
+    let mut last_along = f64::NEG_INFINITY;
+    for (i, &v) in path.iter().enumerate() {
+        let x = hex.positions[v];
+        let h = graph.length[&v];
+        let (d, along, p) = closest_on_chain(chain, &x);
+        let end = i == 0 || i + 1 == path.len();
+        if d <= ON_CREASE * h {
+            last_along = last_along.max(along);
+            continue;
+        }
+        let turn = !end && graph.turns(path[i - 1], v, path[i + 1]);
+        // At the ends a vertex on another crease may slide along it to the
+        // chain's corner; inside the path it belongs to that crease.
+        let elsewhere =
+            on_crease[&v] && (!end || query.corner_distance(&x, &mut hint) <= ON_CREASE * h);
+        if turn || elsewhere || moved.contains(&v) {
+            continue;
+        }
+        // An end goes to the chain's end when that is a corner; the end
+        // of half a closed loop is no place in particular.
+        let mut corner = |p: &Vec3| query.corner_distance(p, &mut hint) <= ON_CREASE * h;
+        let (along, p) = match (i, end) {
+            (0, _) if corner(&chain[0]) => (0.0, chain[0]),
+            (_, true) if i > 0 && corner(&chain[chain.len() - 1]) => {
+                (f64::INFINITY, chain[chain.len() - 1])
+            }
+            _ => (along, p),
+        };
+        if along <= last_along {
+            continue;
+        }
+        last_along = along;
+        targets.push((v, p));
+    }
+    targets
+}
+
+/// Whether moving vertex `v` to `x` leaves every hex around it at or above
+/// the smaller of its scaled Jacobian before and [`SNAP_FLOOR`].
+fn safe_move(hex: &HexMesh, hexes_at: &[Vec<usize>], v: usize, x: Vec3) -> bool {
+    hexes_at[v].iter().all(|&h| {
+        let cell = hex.hexes[h];
+        let before = hex_scaled_jacobian(&cell.map(|u| hex.positions[u]));
+        let after = hex_scaled_jacobian(&cell.map(|u| if u == v { x } else { hex.positions[u] }));
+        after >= before.min(SNAP_FLOOR)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::DEFAULT_FEATURE_ANGLE;
+    use crate::test_meshes::{grid, min_sj, surface_of};
+
+    /// The roof over a 4 x 4 block: two planes meeting at a ridge along y at
+    /// x = 1.6, 44 degrees apart, so a crease between two grid columns.
+    fn roof(x: f64) -> f64 {
+        2.0 - 0.4 * (x - 1.6).abs()
+    }
+
+    fn roofed_block() -> (HexMesh, Surface) {
+        let mut hex = grid([4, 4, 2], 1.0);
+        for p in &mut hex.positions {
+            p.z *= roof(p.x) / 2.0;
+        }
+        let (z0, z4) = (roof(0.0), roof(4.0));
+        let positions = [
+            [0.0, 0.0, 0.0],
+            [4.0, 0.0, 0.0],
+            [4.0, 4.0, 0.0],
+            [0.0, 4.0, 0.0],
+            [0.0, 0.0, z0],
+            [1.6, 0.0, 2.0],
+            [4.0, 0.0, z4],
+            [0.0, 4.0, z0],
+            [1.6, 4.0, 2.0],
+            [4.0, 4.0, z4],
+        ]
+        .map(|[x, y, z]| Vec3::new(x, y, z));
+        let triangles = [
+            [0, 2, 1],
+            [0, 3, 2],
+            [4, 5, 8],
+            [4, 8, 7],
+            [5, 6, 9],
+            [5, 9, 8],
+            [0, 1, 6],
+            [0, 6, 5],
+            [0, 5, 4],
+            [3, 9, 2],
+            [3, 8, 9],
+            [3, 7, 8],
+            [0, 4, 7],
+            [0, 7, 3],
+            [1, 2, 9],
+            [1, 9, 6],
+        ];
+        let surface = Surface::from_indexed(&positions, &triangles, DEFAULT_FEATURE_ANGLE);
+        (hex, surface)
+    }
+
+    #[test]
+    fn a_ridge_between_two_grid_columns_gets_the_nearer_column() {
+        let (mut hex, surface) = roofed_block();
+        let on_ridge = |hex: &HexMesh, y: f64| {
+            hex.positions
+                .iter()
+                .any(|p| (p - Vec3::new(1.6, y, 2.0)).norm() < 1e-12)
+        };
+        assert!(!on_ridge(&hex, 2.0), "the ridge is cut across at first");
+        let s = snap_to_creases(&mut hex, &surface);
+        assert_eq!(s.snapped, 1, "{s:?}");
+        // The column at x = 2 (0.4 from the ridge, against 0.6 for x = 1),
+        // its ends sliding along the gable creases to the ridge's corners.
+        assert_eq!(s.moved_vertices, 5, "{s:?}");
+        for y in [0.0, 1.0, 2.0, 3.0, 4.0] {
+            assert!(on_ridge(&hex, y), "a hex vertex on the ridge at y = {y}");
+        }
+        assert!(min_sj(&hex) > SNAP_FLOOR, "{}", min_sj(&hex));
+        // The ridge is not cut across any more: its midpoints lie on hex edges.
+        let query = SurfaceQuery::new(&surface);
+        let graph = BoundaryGraph::new(&hex);
+        let all: Vec<usize> = (0..graph.quads.len()).collect();
+        let ridge = [Vec3::new(1.6, 0.0, 2.0), Vec3::new(1.6, 4.0, 2.0)];
+        let (largest, _) = local_distance(&hex, &graph.quads, &all, &ridge, &query);
+        assert!(largest < 1e-9, "{largest}");
+    }
+
+    #[test]
+    fn creases_the_boundary_follows_are_left_as_they_are() {
+        let mut hex = grid([3, 2, 2], 1.0);
+        let surface = surface_of(&hex);
+        let before = hex.positions.clone();
+        let s = snap_to_creases(&mut hex, &surface);
+        assert_eq!((s.chains, s.followed, s.snapped), (12, 12, 0), "{s:?}");
+        assert_eq!(hex.positions, before);
+    }
+
+    #[test]
+    fn the_closest_point_of_a_polyline_knows_how_far_along_it_is() {
+        let chain = [
+            Vec3::zeros(),
+            Vec3::new(2.0, 0.0, 0.0),
+            Vec3::new(2.0, 3.0, 0.0),
+        ];
+        let (d, along, p) = closest_on_chain(&chain, &Vec3::new(3.0, 1.0, 0.0));
+        assert_eq!((d, along, p), (1.0, 3.0, Vec3::new(2.0, 1.0, 0.0)));
+    }
+}
