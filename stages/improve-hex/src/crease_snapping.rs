@@ -51,7 +51,8 @@ pub struct CreaseSnapping {
     pub followed: usize,
     /// Chains a boundary path was snapped onto.
     pub snapped: usize,
-    /// Chains left cut across (no safe path).
+    /// Chains left cut across: no path in the tube, no vertex safe to move,
+    /// or the snap would not bring the boundary nearer the input.
     pub left: usize,
     /// Vertices moved.
     pub moved_vertices: usize,

@@ -1,6 +1,8 @@
 //! The `improve_hex` stage (Sec. 10; issue 6 item 6): the raw hex mesh of
 //! extraction is squeezed flat where a polycube edge lies on a smooth part of
 //! the boundary, so some hexes have a scaled Jacobian near or below zero.
+//! [`snap_to_creases`] first puts hex edges on the input creases the raw
+//! boundary cuts across (a sharp edge inside a polycube face), then
 //! [`pad`] adds one layer of hexes along the whole boundary ([`pad_quads`]
 //! under the part [`quads_to_pad`] chooses around poor hexes), after which
 //! [`smooth`] moves the vertices by the barrier energy of [`frame_energy`]
