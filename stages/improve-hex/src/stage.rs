@@ -14,6 +14,9 @@
 //! in the order unpadded, local, whole; rocker: the local layer, 0.36 / mean
 //! 0.93, beats the whole one, 0.40 / 0.90, whose wedges cost the mean);
 //! `pad = always` forces the whole layer, `pad = false` never adds one.
+//! Before all that, `crease_snapping` puts hex edges on the input creases
+//! the extracted boundary cuts across; when the best candidate's worst hex
+//! then misses the target, the candidates of the unsnapped mesh compete too.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -302,9 +305,10 @@ fn smoothing_json(s: &Smoothing, diagonal: f64) -> Value {
     })
 }
 
-fn snapping_json(s: &CreaseSnapping, enabled: bool) -> Value {
+fn snapping_json(s: &CreaseSnapping, enabled: bool, kept: bool) -> Value {
     json!({
         "enabled": enabled,
+        "kept": kept,
         "chains": s.chains,
         "followed": s.followed,
         "snapped": s.snapped,
@@ -481,6 +485,74 @@ fn with_whole_if_needed<'a>(
     Ok(built)
 }
 
+/// The candidates of `raw` (see the module comment), the best of them and
+/// what each reached (the report's `candidates`).
+fn best_candidate(
+    raw: &HexMesh,
+    raw_min: f64,
+    surface: &Surface,
+    diagonal: f64,
+    options: &ImproveOptions,
+    cancelled: &(dyn Fn() -> Result<(), StageError> + Sync),
+) -> Result<(Candidate, serde_json::Map<String, Value>), StageError> {
+    let build_with = |layer: Layer, cancelled: &dyn Fn() -> Result<(), StageError>| {
+        candidate(raw, layer, surface, diagonal, options, cancelled)
+    };
+    let build = |layer: Layer| build_with(layer, cancelled);
+    // The first candidate, and the padded ones when they compete with it.
+    // Smoothing never lowers the minimum: from a raw minimum at the target
+    // the unpadded result reaches it too and the layer is never tried.
+    // Otherwise all may be needed, so they are built side by side.
+    let boundary_quads;
+    let local;
+    let candidates: Vec<Candidate> = match options.pad {
+        PadMode::Never => vec![build(Layer::None)?],
+        PadMode::Always => vec![build(Layer::Whole)?],
+        PadMode::WhereItHelps if raw_min >= options.smoothing.target => vec![build(Layer::None)?],
+        PadMode::WhereItHelps => {
+            boundary_quads = hex_boundary(raw).quads;
+            let poor: Vec<bool> = hex_quality(raw)
+                .scaled_jacobian
+                .iter()
+                .map(|&q| q < options.smoothing.target)
+                .collect();
+            local = quads_to_pad(raw, &boundary_quads, &poor, options.feature_angle_deg);
+            // All compete after the ascent: an unpadded mesh the ascent
+            // lifts past the target can still lose to the layer (the knot:
+            // 0.59 against 0.81, mean 0.73 against 0.94).
+            match &local {
+                None => side_by_side(&[Layer::None, Layer::Whole], &build)?,
+                Some(selected) => {
+                    let local = Layer::Local(&boundary_quads, selected);
+                    with_whole_if_needed(&build_with, local, options.smoothing.target, cancelled)?
+                }
+            }
+        }
+    };
+    let mut tried = serde_json::Map::new();
+    for c in &candidates {
+        let name = match &c.padding {
+            Value::Null => "unpadded",
+            p if p["local"] == json!(true) => "locally_padded",
+            _ => "padded",
+        };
+        tried.insert(format!("{name}_min_scaled_jacobian"), finite(c.min));
+        tried.insert(format!("{name}_mean_scaled_jacobian"), finite(c.mean));
+    }
+    let target = options.smoothing.target;
+    let best = candidates
+        .into_iter()
+        .reduce(|best, c| {
+            if c.key(target) > best.key(target) {
+                c
+            } else {
+                best
+            }
+        })
+        .expect("at least one candidate");
+    Ok((best, tried))
+}
+
 /// What [`improve`] made: the final mesh and its two report sections.
 #[derive(Debug, Clone)]
 pub struct Improved {
@@ -530,68 +602,40 @@ pub fn improve(
     } else {
         (raw.clone(), CreaseSnapping::default())
     };
+    let t_snapping = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    let raw_min_unsnapped = raw_min;
     let raw_min = if snapping.moved_vertices > 0 {
         min_scaled_jacobian(&snapped)
     } else {
         raw_min
     };
-    let raw = &snapped;
     cancelled()?;
-    let build_with = |layer: Layer, cancelled: &dyn Fn() -> Result<(), StageError>| {
-        candidate(raw, layer, &surface, diagonal, options, cancelled)
-    };
-    let build = |layer: Layer| build_with(layer, cancelled);
-    // The first candidate, and the padded ones when they compete with it.
-    // Smoothing never lowers the minimum: from a raw minimum at the target
-    // the unpadded result reaches it too and the layer is never tried.
-    // Otherwise all may be needed, so they are built side by side.
-    let boundary_quads;
-    let local;
-    let candidates: Vec<Candidate> = match options.pad {
-        PadMode::Never => vec![build(Layer::None)?],
-        PadMode::Always => vec![build(Layer::Whole)?],
-        PadMode::WhereItHelps if raw_min >= options.smoothing.target => vec![build(Layer::None)?],
-        PadMode::WhereItHelps => {
-            boundary_quads = hex_boundary(raw).quads;
-            let poor: Vec<bool> = hex_quality(raw)
-                .scaled_jacobian
-                .iter()
-                .map(|&q| q < options.smoothing.target)
-                .collect();
-            local = quads_to_pad(raw, &boundary_quads, &poor, options.feature_angle_deg);
-            // All compete after the ascent: an unpadded mesh the ascent
-            // lifts past the target can still lose to the layer (the knot:
-            // 0.59 against 0.81, mean 0.73 against 0.94).
-            match &local {
-                None => side_by_side(&[Layer::None, Layer::Whole], &build)?,
-                Some(selected) => {
-                    let local = Layer::Local(&boundary_quads, selected);
-                    with_whole_if_needed(&build_with, local, options.smoothing.target, cancelled)?
-                }
-            }
-        }
-    };
-    let mut tried = serde_json::Map::new();
-    for c in &candidates {
-        let name = match &c.padding {
-            Value::Null => "unpadded",
-            p if p["local"] == json!(true) => "locally_padded",
-            _ => "padded",
-        };
-        tried.insert(format!("{name}_min_scaled_jacobian"), finite(c.min));
-        tried.insert(format!("{name}_mean_scaled_jacobian"), finite(c.mean));
-    }
+    let (mut best, mut tried) =
+        best_candidate(&snapped, raw_min, &surface, diagonal, options, cancelled)?;
+    // The snap fixes vertices on creases, and those can hold the layer and
+    // the ascent back elsewhere (rocker at 57K tets: 0.30 against 0.38);
+    // when the worst hex misses the target, the extracted mesh competes too.
     let target = options.smoothing.target;
-    let mut best = candidates
-        .into_iter()
-        .reduce(|best, c| {
-            if c.key(target) > best.key(target) {
-                c
-            } else {
-                best
-            }
-        })
-        .expect("at least one candidate");
+    let mut snap_kept = snapping.moved_vertices > 0;
+    if snap_kept && best.min < target {
+        let (unsnapped, _) = best_candidate(
+            raw,
+            raw_min_unsnapped,
+            &surface,
+            diagonal,
+            options,
+            cancelled,
+        )?;
+        tried.insert(
+            "without_snapping_min_scaled_jacobian".into(),
+            finite(unsnapped.min),
+        );
+        if unsnapped.key(target) > best.key(target) {
+            best = unsnapped;
+            snap_kept = false;
+        }
+    }
     // Flat even with the layer: the last resort lets the boundary of those
     // hexes leave the surface a little (smoothing::release_flat).
     let mut release = Value::Null;
@@ -623,7 +667,7 @@ pub fn improve(
         "smoothed": options.smooth,
         "raw": raw_figures,
         "final": figures(&final_quality),
-        "crease_snapping": snapping_json(&snapping, options.snap_creases),
+        "crease_snapping": snapping_json(&snapping, options.snap_creases, snap_kept),
         "candidates": tried,
         "padding": best.padding,
         "smoothing": best.smoothing,
@@ -645,7 +689,7 @@ pub fn improve(
             "feature_angle": options.feature_angle_deg,
         },
         "histogram": histogram_json(&final_quality.quality),
-        "time_s": {"padding_and_smoothing": t_improve, "quality_report": t_report},
+        "time_s": {"crease_snapping": t_snapping, "padding_and_smoothing": t_improve, "quality_report": t_report},
     });
     Ok(Improved {
         hex: best.hex,

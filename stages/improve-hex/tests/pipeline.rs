@@ -346,3 +346,29 @@ fn the_nuts_edges_inside_polycube_faces_get_hex_edges_snapped_onto_them() {
     );
     assert_hex_describes_the_final_mesh(&snapped, mesh.mesh());
 }
+
+/// When the snapped mesh's worst hex misses the target, the extracted mesh
+/// competes too and the better worst hex wins. With a target no candidate
+/// reaches (0.99), on the nut the unsnapped mesh's worst hex (about 0.52)
+/// beats the snapped one's (about 0.48), so the snap is not kept and the
+/// result is the mesh `snap_creases = false` gives.
+#[test]
+fn a_snap_that_costs_the_worst_hex_below_the_target_is_not_kept() {
+    let Some((_, state)) = extracted("nut") else {
+        return;
+    };
+    let raw = state.hex.as_ref().unwrap();
+    let no_cancel = || Ok(());
+    let mut options = polycube_improve_hex::ImproveOptions::default();
+    options.smoothing.target = 0.99;
+    let improved = polycube_improve_hex::improve(&state, raw, &options, &no_cancel).unwrap();
+    let section = &improved.section;
+    let snapped = f(&section["candidates"]["unpadded_min_scaled_jacobian"]);
+    let without = f(&section["candidates"]["without_snapping_min_scaled_jacobian"]);
+    assert!(without > snapped, "{}", section["candidates"]);
+    assert_eq!(section["crease_snapping"]["kept"], false, "{section}");
+    options.snap_creases = false;
+    let unsnapped = polycube_improve_hex::improve(&state, raw, &options, &no_cancel).unwrap();
+    assert_eq!(improved.hex.positions, unsnapped.hex.positions);
+    assert_eq!(f(&section["final"]["min_scaled_jacobian"]), without);
+}
