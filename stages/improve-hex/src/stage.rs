@@ -595,38 +595,30 @@ pub fn improve(
     let diagonal = bounding_box_diagonal(input);
 
     let start = Instant::now();
-    let (snapped, snapping) = if options.snap_creases {
-        let mut snapped = raw.clone();
-        let snapping = snap_to_creases(&mut snapped, &surface);
-        (snapped, snapping)
-    } else {
-        (raw.clone(), CreaseSnapping::default())
-    };
+    let mut snapping = CreaseSnapping::default();
+    let mut snapped = None;
+    if options.snap_creases {
+        let mut mesh = raw.clone();
+        snapping = snap_to_creases(&mut mesh, &surface);
+        snapped = (snapping.moved_vertices > 0).then_some(mesh);
+    }
     let t_snapping = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let raw_min_unsnapped = raw_min;
-    let raw_min = if snapping.moved_vertices > 0 {
-        min_scaled_jacobian(&snapped)
-    } else {
-        raw_min
-    };
     cancelled()?;
-    let (mut best, mut tried) =
-        best_candidate(&snapped, raw_min, &surface, diagonal, options, cancelled)?;
+    let (mut best, mut tried) = match &snapped {
+        Some(mesh) => {
+            let min = min_scaled_jacobian(mesh);
+            best_candidate(mesh, min, &surface, diagonal, options, cancelled)?
+        }
+        None => best_candidate(raw, raw_min, &surface, diagonal, options, cancelled)?,
+    };
     // The snap fixes vertices on creases, and those can hold the layer and
     // the ascent back elsewhere (rocker at 57K tets: 0.30 against 0.38);
     // when the worst hex misses the target, the extracted mesh competes too.
     let target = options.smoothing.target;
-    let mut snap_kept = snapping.moved_vertices > 0;
+    let mut snap_kept = snapped.is_some();
     if snap_kept && best.min < target {
-        let (unsnapped, _) = best_candidate(
-            raw,
-            raw_min_unsnapped,
-            &surface,
-            diagonal,
-            options,
-            cancelled,
-        )?;
+        let (unsnapped, _) = best_candidate(raw, raw_min, &surface, diagonal, options, cancelled)?;
         tried.insert(
             "without_snapping_min_scaled_jacobian".into(),
             finite(unsnapped.min),

@@ -8,7 +8,7 @@
 //! turns sharply where a polycube edge lies on a smooth part of the input,
 //! exactly the places smoothing must be free to straighten.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use polycube_hexex::hausdorff::{Triangle, TriangleBvh, closest_point_on_triangle};
 use polycube_mesh::{TetMesh, Vec3};
@@ -112,10 +112,10 @@ fn crease_chains(
 ) -> Vec<Vec<usize>> {
     let mut vertices: Vec<usize> = ends.keys().copied().collect();
     vertices.sort_unstable();
-    let mut walked: std::collections::HashSet<(usize, usize)> = Default::default();
+    let mut walked: HashSet<(usize, usize)> = HashSet::new();
     let key = |a: usize, b: usize| (a.min(b), a.max(b));
     let mut chains = Vec::new();
-    let walk = |start: usize, next: usize, walked: &mut std::collections::HashSet<_>| {
+    let walk = |start: usize, next: usize, walked: &mut HashSet<_>| {
         let mut chain = vec![start];
         let (mut previous, mut current) = (start, next);
         walked.insert(key(start, next));
