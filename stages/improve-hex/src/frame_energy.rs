@@ -101,6 +101,11 @@ fn chi(s: f64, eps: f64) -> (f64, f64) {
 /// The energy of one frame alone, as [`frame_energy`] computes it (the same
 /// operations, so the same bits): the line searches only compare energies.
 pub fn frame_energy_value(j: &[Vec3; 3], eps: f64) -> Option<f64> {
+    frame_energy_and_shape(j, eps).map(|(e, _)| e)
+}
+
+/// [`frame_energy_value`] with the frame's shape ratio.
+fn frame_energy_and_shape(j: &[Vec3; 3], eps: f64) -> Option<(f64, f64)> {
     let m = (j[0].norm_squared() + j[1].norm_squared() + j[2].norm_squared()) / 3.0;
     if m <= 0.0 || !m.is_finite() {
         return None;
@@ -110,7 +115,23 @@ pub fn frame_energy_value(j: &[Vec3; 3], eps: f64) -> Option<f64> {
     if c <= 0.0 {
         return None;
     }
-    Some(1.0 / c)
+    Some((1.0 / c, s))
+}
+
+/// [`corner_energy`] without the gradient (the same bits), with the smallest
+/// shape ratio of the five frames corner `k` moves. A frame's shape ratio is
+/// at most its unit determinant (the geometric mean of the column lengths is
+/// at most their quadratic mean), so that ratio bounds from below the part of
+/// the scaled Jacobian that moves with the corner.
+pub fn corner_energy_and_shape(p: &[Vec3; 8], eps: f64, k: usize) -> Option<(f64, f64)> {
+    let mut total = 0.0;
+    let mut shape = f64::INFINITY;
+    for &f in &FRAMES_OF_CORNER[k] {
+        let (e, s) = frame_energy_and_shape(&frame(p, f), eps)?;
+        total += e;
+        shape = shape.min(s);
+    }
+    Some((total, shape))
 }
 
 /// The energy of one frame and its derivative with respect to the columns;
@@ -372,6 +393,44 @@ mod tests {
             corner_energy(&q, 0.0, 3, None).unwrap() - corner_energy(&p, 0.0, 3, None).unwrap();
         assert!((full - part).abs() < 1e-12, "{full} vs {part}");
         assert_eq!(FRAMES_OF_CORNER[0], [0, 1, 3, 4, 8]);
+    }
+
+    #[test]
+    fn the_moving_frames_shape_ratio_bounds_the_scaled_jacobian_from_below() {
+        use polycube_mesh::quality::{hex_scaled_jacobian, scaled_jacobian_away_from};
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut tight = 0;
+        for _ in 0..2000 {
+            let mut p = cube();
+            for c in p.iter_mut() {
+                *c += Vec3::new(next(), next(), next()) * 0.6;
+            }
+            // Anisotropic hexes too: a padding layer is a third as thick.
+            for c in p.iter_mut() {
+                c.z *= 0.3 + (next() + 0.5);
+            }
+            for k in 0..8 {
+                let (e, shape) = corner_energy_and_shape(&p, 0.1, k).unwrap();
+                assert_eq!(e, corner_energy(&p, 0.1, k, None).unwrap());
+                let sj = hex_scaled_jacobian(&p);
+                let moving = sj.min(1.0);
+                if shape > 0.0 {
+                    // The hex's scaled Jacobian is the smaller of the frames
+                    // away from k and those moving with it.
+                    let away = scaled_jacobian_away_from(&p, k);
+                    assert!(moving >= shape.min(away) - 1e-12, "{moving} < {shape}");
+                    tight += usize::from(moving < shape.min(away) + 0.05);
+                }
+            }
+        }
+        // The bound is not empty: it is close for some hexes.
+        assert!(tight > 0);
     }
 
     #[test]

@@ -42,7 +42,7 @@ use polycube_pipeline::StageError;
 
 type Matrix3 = nalgebra::Matrix3<f64>;
 
-use crate::frame_energy::{corner_energy, corner_energy_hessian, min_shape_ratio};
+use crate::frame_energy::{corner_energy_and_shape, corner_energy_hessian, min_shape_ratio};
 use crate::surface::{Surface, SurfaceQuery};
 
 /// Distance to an input crease, in local edge lengths, within which a
@@ -133,6 +133,12 @@ pub const MEAN_PROGRESS: f64 = 0.002;
 /// Line-search halvings per step.
 const HALVINGS: usize = 8;
 
+/// Margin by which the shape ratios of the frames a step moves must clear a
+/// hex's floor for its scaled Jacobian to count as clearing it unmeasured:
+/// far above the rounding of either figure (1e-15), so the shortcut accepts
+/// only what the measurement would.
+const SHAPE_MARGIN: f64 = 1e-9;
+
 pub(crate) struct Adjacency {
     start: Vec<usize>,
     /// (hex, corner) pairs per vertex.
@@ -201,14 +207,6 @@ fn local(
         hess += hh;
     }
     Some((e, g, hess))
-}
-
-fn local_energy(hex: &HexMesh, around: &[(usize, usize)], x: &Vec3, eps: f64) -> Option<f64> {
-    let mut e = 0.0;
-    for &(h, k) in around {
-        e += corner_energy(&corners(hex, h, k, x), eps, k, None)?;
-    }
-    Some(e)
 }
 
 /// Mean length of the hex edges at `v`.
@@ -439,11 +437,17 @@ impl Sweeps<'_, '_> {
         // measuring every hex each sweep was a twentieth of the smoothing.
         let mut shape: Vec<f64> = (0..hex.hexes.len()).map(|h| shape_of(hex, h)).collect();
         let mut stale = vec![false; hex.hexes.len()];
+        // Hexes whose scaled Jacobian a step left unmeasured (at or above
+        // the floor): measured at the start of the next sweep, before
+        // anything but the floor test reads them.
+        let mut unmeasured = vec![false; hex.hexes.len()];
+        let mut shapes = Vec::new();
         let mean_of = |sj: &[f64]| sj.iter().sum::<f64>() / sj.len().max(1) as f64;
         let mut global_sweeps = options.global_sweeps;
         let mut mean = mean_of(sj);
         for sweep in 0..options.iterations {
             cancelled()?;
+            measure(hex, sj, &mut unmeasured);
             // The mean before the last global sweep, against the mean after it.
             if sweep + 1 == global_sweeps {
                 mean = mean_of(sj);
@@ -480,13 +484,28 @@ impl Sweeps<'_, '_> {
                 let Some(step) = self.step(hex, around, v, &x, eps, roles) else {
                     continue;
                 };
-                let Some((y, new_sj)) =
-                    self.line_search(hex, around, v, &x, &step, eps, origin, roles, sj)
-                else {
+                let Some((y, new_sj)) = self.line_search(
+                    hex,
+                    around,
+                    v,
+                    &x,
+                    &step,
+                    eps,
+                    origin,
+                    roles,
+                    sj,
+                    &mut shapes,
+                ) else {
                     continue;
                 };
                 for (&(hh, _), q) in around.iter().zip(new_sj) {
-                    sj[hh] = q;
+                    match q {
+                        Some(q) => {
+                            sj[hh] = q;
+                            unmeasured[hh] = false;
+                        }
+                        None => unmeasured[hh] = true,
+                    }
                     stale[hh] = true;
                 }
                 hex.positions[v] = y;
@@ -504,6 +523,7 @@ impl Sweeps<'_, '_> {
             }
             active = next_active;
         }
+        measure(hex, sj, &mut unmeasured);
         Ok(())
     }
 
@@ -570,7 +590,8 @@ impl Sweeps<'_, '_> {
         origin: &[Option<(Vec3, f64)>],
         roles: &[Role],
         sj: &[f64],
-    ) -> Option<(Vec3, Vec<f64>)> {
+        shapes: &mut Vec<f64>,
+    ) -> Option<(Vec3, Vec<Option<f64>>)> {
         let Step { energy: e0, h, d } = *step;
         let mut t = 1.0;
         for _ in 0..HALVINGS {
@@ -600,25 +621,54 @@ impl Sweeps<'_, '_> {
                 }
                 self.hints[v] = hint;
             }
-            let better = local_energy(hex, around, &y, eps).is_some_and(|e| e < e0);
-            let new_sj: Option<Vec<f64>> = better.then(|| {
-                around
-                    .iter()
-                    .map(|&(hh, k)| hex_scaled_jacobian(&corners(hex, hh, k, &y)))
-                    .collect()
-            });
-            let ok = new_sj.as_ref().is_some_and(|s| {
-                around
-                    .iter()
-                    .zip(s)
-                    .all(|(&(hh, _), &q)| q >= sj[hh].min(self.floor))
-            });
-            if ok {
-                return Some((y, new_sj.expect("ok")));
+            if let Some(new_sj) = self.clears_floor(hex, around, &y, e0, eps, sj, shapes) {
+                return Some((y, new_sj));
             }
             t *= 0.5;
         }
         None
+    }
+}
+
+impl Sweeps<'_, '_> {
+    /// Whether the vertex of `around` at `y` lowers its local energy below
+    /// `e0` and keeps every hex around at or above the smaller of its scaled
+    /// Jacobian and the floor; then the new scaled Jacobians, `None` for a
+    /// hex at or above the floor whose moving frames' shape ratios already
+    /// clear it (left unmeasured: that is most hexes, and measuring them
+    /// was a seventh of the smoothing).
+    #[allow(clippy::too_many_arguments)]
+    fn clears_floor(
+        &self,
+        hex: &HexMesh,
+        around: &[(usize, usize)],
+        y: &Vec3,
+        e0: f64,
+        eps: f64,
+        sj: &[f64],
+        shapes: &mut Vec<f64>,
+    ) -> Option<Vec<Option<f64>>> {
+        shapes.clear();
+        let mut e = 0.0;
+        for &(h, k) in around {
+            let (eh, shape) = corner_energy_and_shape(&corners(hex, h, k, y), eps, k)?;
+            e += eh;
+            shapes.push(shape);
+        }
+        if e >= e0 {
+            return None;
+        }
+        around
+            .iter()
+            .zip(shapes.iter())
+            .map(|(&(hh, k), &shape)| {
+                if sj[hh] >= self.floor && shape >= self.floor + SHAPE_MARGIN {
+                    return Some(None);
+                }
+                let q = hex_scaled_jacobian(&corners(hex, hh, k, y));
+                (q >= sj[hh].min(self.floor)).then_some(Some(q))
+            })
+            .collect()
     }
 }
 
@@ -629,6 +679,14 @@ struct Step {
     energy: f64,
     h: f64,
     d: Vec3,
+}
+
+/// Measures the scaled Jacobian of the hexes marked `unmeasured`.
+fn measure(hex: &HexMesh, sj: &mut [f64], unmeasured: &mut [bool]) {
+    for (h, u) in unmeasured.iter_mut().enumerate().filter(|(_, u)| **u) {
+        sj[h] = hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v]));
+        *u = false;
+    }
 }
 
 /// Keeps only the active vertices within one ring of a hex below `target`.
@@ -735,6 +793,32 @@ mod tests {
             "{before} -> {}",
             mean_sj(&hex)
         );
+    }
+
+    #[test]
+    fn the_reported_minimum_is_the_smoothed_meshs_though_steps_skip_measuring() {
+        // Steps leave hexes whose moving frames clear the floor unmeasured;
+        // the reported minimum must still be the mesh's exact one.
+        let mut hex = grid([5, 5, 3], 1.0);
+        let surface = surface_of(&hex);
+        for (i, p) in hex.positions.iter_mut().enumerate() {
+            let interior =
+                p.x > 0.5 && p.x < 4.5 && p.y > 0.5 && p.y < 4.5 && p.z > 0.5 && p.z < 2.5;
+            if interior {
+                let t = i as f64;
+                *p += Vec3::new((t * 0.7).sin(), (t * 1.3).cos(), (t * 0.4).sin()) * 0.3;
+            }
+        }
+        // Few sweeps, so the last one still moves vertices.
+        let options = SmoothOptions {
+            iterations: 2,
+            global_sweeps: 2,
+            ..SmoothOptions::default()
+        };
+        let s = smooth(&mut hex, Some(&surface), &options, &no_cancel).unwrap();
+        assert_eq!(s.sweeps, 2);
+        assert!(s.min_scaled_jacobian[1] > s.min_scaled_jacobian[0]);
+        assert_eq!(s.min_scaled_jacobian[1], min_sj(&hex));
     }
 
     #[test]
