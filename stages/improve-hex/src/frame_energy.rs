@@ -62,15 +62,13 @@ pub fn frame(p: &[Vec3; 8], f: usize) -> [Vec3; 3] {
     if f < 8 {
         return CORNER_NEIGHBOURS[f].map(|n| p[n] - p[f]);
     }
-    let mut cols = [Vec3::zeros(); 3];
-    for (k, w) in FRAME_WEIGHTS[f].iter().enumerate() {
-        for c in 0..3 {
-            if w[c] != 0.0 {
-                cols[c] += p[k] * w[c];
-            }
-        }
-    }
-    cols
+    // The centre frame: the signed sums of FRAME_WEIGHTS[8], added in
+    // corner order as the weighted sum would add them.
+    [
+        -p[0] + p[1] + p[2] - p[3] - p[4] + p[5] + p[6] - p[7],
+        -p[0] - p[1] + p[2] + p[3] - p[4] - p[5] + p[6] + p[7],
+        -p[0] - p[1] - p[2] - p[3] + p[4] + p[5] + p[6] + p[7],
+    ]
 }
 
 /// The shape ratio s of a frame: det J / (|J|_F^2 / 3)^(3/2), in [-1, 1];
@@ -91,7 +89,14 @@ pub fn min_shape_ratio(p: &[Vec3; 8]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// Shape ratios above this have a square that does not underflow.
+const NO_UNDERFLOW: f64 = 1e-150;
+
 fn chi(s: f64, eps: f64) -> (f64, f64) {
+    // As in frame_energy_in: the same bits without the root.
+    if eps == 0.0 && s > NO_UNDERFLOW {
+        return (s, 1.0);
+    }
     let r = (eps * eps + s * s).sqrt();
     let value = 0.5 * (s + r);
     let slope = if r > 0.0 { 0.5 * (1.0 + s / r) } else { 1.0 };
@@ -174,15 +179,24 @@ pub fn frame_energy_in(j: &[Vec3; 3], w: &[f64; 3], eps: f64) -> Option<(f64, Ve
     let m32 = m * m.sqrt();
     let m52 = m32 * m;
     let s = det / m32;
-    let r = (eps * eps + s * s).sqrt();
-    let c = 0.5 * (s + r);
-    if c <= 0.0 {
-        return None;
-    }
-    let (dc, ddc) = if r > 0.0 {
-        (0.5 * (1.0 + s / r), 0.5 * eps * eps / (r * r * r))
+    // With eps = 0 and s > 0, r = |s| = s exactly (in binary floating
+    // point the square root of a rounded square is the number, short of
+    // underflow), so chi = s, chi' = 1, chi'' = 0: the same bits without
+    // the root (eps is 0 once every frame is positive, which is most of
+    // the smoothing).
+    let (c, dc, ddc) = if eps == 0.0 && s > NO_UNDERFLOW {
+        (s, 1.0, 0.0)
     } else {
-        (1.0, 0.0)
+        let r = (eps * eps + s * s).sqrt();
+        let c = 0.5 * (s + r);
+        if c <= 0.0 {
+            return None;
+        }
+        if r > 0.0 {
+            (c, 0.5 * (1.0 + s / r), 0.5 * eps * eps / (r * r * r))
+        } else {
+            (c, 1.0, 0.0)
+        }
     };
     let energy = 1.0 / c;
     let de = -dc / (c * c);
@@ -294,10 +308,11 @@ mod tests {
     }
 
     #[test]
-    fn the_corner_frames_are_the_weighted_sums() {
+    fn the_frames_are_the_weighted_sums() {
         let mut p = cube();
         p[2] += Vec3::new(0.1, -0.3, 0.2);
-        for f in 0..8 {
+        p[7] += Vec3::new(-0.05, 0.15, 0.3);
+        for f in 0..9 {
             let mut cols = [Vec3::zeros(); 3];
             for (k, w) in FRAME_WEIGHTS[f].iter().enumerate() {
                 for c in 0..3 {
@@ -431,6 +446,22 @@ mod tests {
         }
         // The bound is not empty: it is close for some hexes.
         assert!(tight > 0);
+    }
+
+    #[test]
+    fn without_eps_the_energy_skips_the_root_and_keeps_its_bits() {
+        // chi with eps = 0 taken the long way, for positive shape ratios.
+        let long = |s: f64| {
+            let r = (0.0f64 * 0.0 + s * s).sqrt();
+            (0.5 * (s + r), 0.5 * (1.0 + s / r))
+        };
+        let mut s = 1.0;
+        while s > 1e-140 {
+            for t in [s, s * 0.7391, s * 0.31] {
+                assert_eq!(chi(t, 0.0), long(t), "s = {t}");
+            }
+            s *= 0.83;
+        }
     }
 
     #[test]
