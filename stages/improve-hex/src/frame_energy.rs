@@ -433,14 +433,13 @@ mod tests {
             for k in 0..8 {
                 let (e, shape) = corner_energy_and_shape(&p, 0.1, k).unwrap();
                 assert_eq!(e, corner_energy(&p, 0.1, k, None).unwrap());
-                let sj = hex_scaled_jacobian(&p);
-                let moving = sj.min(1.0);
                 if shape > 0.0 {
                     // The hex's scaled Jacobian is the smaller of the frames
                     // away from k and those moving with it.
-                    let away = scaled_jacobian_away_from(&p, k);
-                    assert!(moving >= shape.min(away) - 1e-12, "{moving} < {shape}");
-                    tight += usize::from(moving < shape.min(away) + 0.05);
+                    let sj = hex_scaled_jacobian(&p);
+                    let bound = shape.min(scaled_jacobian_away_from(&p, k));
+                    assert!(sj >= bound - 1e-12, "{sj} < {bound}");
+                    tight += usize::from(sj < bound + 0.05);
                 }
             }
         }

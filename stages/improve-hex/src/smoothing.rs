@@ -628,9 +628,7 @@ impl Sweeps<'_, '_> {
         }
         None
     }
-}
 
-impl Sweeps<'_, '_> {
     /// Whether the vertex of `around` at `y` lowers its local energy below
     /// `e0` and keeps every hex around at or above the smaller of its scaled
     /// Jacobian and the floor; then the new scaled Jacobians, `None` for a
