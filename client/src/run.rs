@@ -329,6 +329,21 @@ fn print_plugin(path: &Path, i: &pb::Implementation) {
     );
 }
 
+/// Exports fetched at once: the daemon makes each on a core of its own
+/// (exports of one mesh share its state), and more in flight than it has
+/// cores would only hold more files in memory at the same time.
+const EXPORTS_IN_FLIGHT: usize = 2;
+
+/// One file `polycube run` writes from an export.
+struct Output {
+    artifact: Artifact,
+    format: MeshFormat,
+    file: String,
+    /// What to say when the daemon has nothing to export yet (its stage has
+    /// no implementation), if anything: said once per artifact.
+    missing: Option<String>,
+}
+
 async fn write_outputs(
     client: &mut connect::Client,
     mesh_id: &str,
@@ -342,6 +357,7 @@ async fn write_outputs(
     std::fs::write(&report_path, format!("{report:#}\n"))
         .with_context(|| format!("writing {}", report_path.display()))?;
     println!("{}", report_path.display());
+    let mut outputs = Vec::new();
     let mesh_and_vtk = [MeshFormat::Medit, MeshFormat::Vtk];
     for (artifact, stem) in [
         (Artifact::Labels, "labels"),
@@ -362,21 +378,12 @@ async fn write_outputs(
                 MeshFormat::Inp => "inp",
                 _ => "mesh",
             };
-            match meshes::fetch(client, mesh_id, artifact, format).await {
-                Ok((_, bytes)) => {
-                    let path = out.join(format!("{stem}.{ext}"));
-                    std::fs::write(&path, &bytes)
-                        .with_context(|| format!("writing {}", path.display()))?;
-                    println!("{}", path.display());
-                }
-                // Its stage has no implementation yet: nothing to write, said once.
-                Err(s) if s.code() == Code::FailedPrecondition => {
-                    if i == 0 {
-                        eprintln!("no {stem} output: {}", s.message());
-                    }
-                }
-                Err(s) => return Err(s.into()),
-            }
+            outputs.push(Output {
+                artifact,
+                format,
+                file: format!("{stem}.{ext}"),
+                missing: (i == 0).then(|| format!("no {stem} output")),
+            });
         }
     }
     // Pictures, histograms and the page, made by the daemon so remote
@@ -389,15 +396,42 @@ async fn write_outputs(
         (Artifact::HexPng, "hex.png"),
         (Artifact::ReportHtml, "report.html"),
     ] {
-        match meshes::fetch(client, mesh_id, artifact, MeshFormat::Unspecified).await {
+        outputs.push(Output {
+            artifact,
+            format: MeshFormat::Unspecified,
+            file: file.into(),
+            missing: Some(format!("no {file}")),
+        });
+    }
+    // Fetched a few at a time, written and listed in this order.
+    let mut pending = std::collections::VecDeque::new();
+    let mut next = outputs.into_iter();
+    loop {
+        while pending.len() < EXPORTS_IN_FLIGHT {
+            let Some(o) = next.next() else { break };
+            let (mut c, id) = (client.clone(), mesh_id.to_string());
+            let task = tokio::spawn(async move {
+                let fetched = meshes::fetch(&mut c, &id, o.artifact, o.format).await;
+                (o, fetched)
+            });
+            pending.push_back(task);
+        }
+        let Some(task) = pending.pop_front() else {
+            break;
+        };
+        let (o, fetched) = task.await.context("an export task failed")?;
+        match fetched {
             Ok((_, bytes)) => {
-                let path = out.join(file);
+                let path = out.join(&o.file);
                 std::fs::write(&path, &bytes)
                     .with_context(|| format!("writing {}", path.display()))?;
                 println!("{}", path.display());
             }
+            // Its stage has no implementation yet: nothing to write.
             Err(s) if s.code() == Code::FailedPrecondition => {
-                eprintln!("no {file}: {}", s.message());
+                if let Some(what) = o.missing {
+                    eprintln!("{what}: {}", s.message());
+                }
             }
             Err(s) => return Err(s.into()),
         }

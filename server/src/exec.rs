@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use polycube_api::pb;
 use polycube_pipeline::{Params, Progress, RunContext, Stage, StageKind, run_stage};
-use tokio::sync::OwnedMutexGuard;
+use tokio::sync::OwnedRwLockWriteGuard;
 use tonic::Status;
 use tracing::{info, info_span, warn};
 
@@ -62,7 +62,7 @@ pub async fn run_call(
 ) -> Result<pb::StageResult, Status> {
     let entry = daemon.store.get(mesh_id)?;
     let stage = daemon.plugins.get(call.kind, &call.implementation)?;
-    let guard = entry.slot.clone().lock_owned().await;
+    let guard = entry.slot.clone().write_owned().await;
     let (_guard, result) = run_locked(
         daemon.clone(),
         entry,
@@ -81,13 +81,13 @@ pub async fn run_call(
 pub async fn run_locked(
     daemon: Arc<Daemon>,
     entry: Arc<MeshEntry>,
-    guard: OwnedMutexGuard<MeshSlot>,
+    guard: OwnedRwLockWriteGuard<MeshSlot>,
     stage: Arc<dyn Stage>,
     params: Params,
     cancel: Arc<AtomicBool>,
     progress: Option<ProgressSink>,
 ) -> (
-    Option<OwnedMutexGuard<MeshSlot>>,
+    Option<OwnedRwLockWriteGuard<MeshSlot>>,
     Result<pb::StageResult, Status>,
 ) {
     let worker = match daemon.workers.acquire(&cancel, progress.as_deref()).await {
@@ -179,7 +179,7 @@ fn run_blocking(
         return Err(stage_status(polycube_pipeline::StageError::Cancelled));
     }
     let key = (info.kind, info.name.clone());
-    let mut cache = slot.caches.remove(&key).unwrap_or(None);
+    let mut cache = slot.caches.take(&key);
     let had_cache = cache.is_some();
     let sink = |p: Progress| {
         if let Some(s) = &progress {
@@ -193,7 +193,7 @@ fn run_blocking(
     };
     let seconds = start.elapsed().as_secs_f64();
     let cache_changed = cache.is_some() != had_cache;
-    slot.caches.insert(key, cache);
+    slot.caches.put(key, cache);
     let failed = |slot: &mut MeshSlot, status: Status| {
         if cache_changed {
             store.rebook(entry, slot);
@@ -220,7 +220,7 @@ fn run_blocking(
         return failed(slot, e);
     }
     // Later stages' caches were built for the state this stage just replaced.
-    slot.caches.retain(|(kind, _), _| *kind <= info.kind);
+    slot.caches.keep_through(info.kind);
     footprint::give_back_freed_memory();
     info!(seconds, "stage done");
     let state = &slot.state;

@@ -11,7 +11,7 @@ use polycube_api::pb;
 use polycube_api::pb::pipeline_event::Event;
 use polycube_pipeline::verdict::refinement;
 use polycube_pipeline::{Params, PipelineState, Progress, StageKind, Verdict};
-use tokio::sync::{OwnedMutexGuard, mpsc};
+use tokio::sync::{OwnedRwLockWriteGuard, mpsc};
 use tonic::{Code, Status};
 
 use crate::exec::{Daemon, ProgressSink, run_locked};
@@ -65,7 +65,7 @@ enum Ended {
 struct PipelineCall {
     daemon: Arc<Daemon>,
     entry: Arc<MeshEntry>,
-    guard: Option<OwnedMutexGuard<MeshSlot>>,
+    guard: Option<OwnedRwLockWriteGuard<MeshSlot>>,
     tx: mpsc::Sender<Result<pb::PipelineEvent, Status>>,
     out: Outbox<pb::PipelineEvent>,
     cancel: Arc<AtomicBool>,
@@ -214,7 +214,7 @@ pub async fn run_pipeline(
         Ok(e) => e,
         Err(s) => return out.finish(Some(Err(s))).await,
     };
-    let guard = Some(entry.slot.clone().lock_owned().await);
+    let guard = Some(entry.slot.clone().write_owned().await);
     let mut call = PipelineCall {
         daemon,
         entry: entry.clone(),

@@ -119,7 +119,7 @@ impl PolycubeService for Service {
     ) -> Result<Response<Self::ExportArtifactStream>, Status> {
         let req = request.into_inner();
         let entry = self.daemon.store.get(&req.mesh_id)?;
-        let slot = entry.slot.clone().lock_owned().await;
+        let slot = entry.slot.clone().read_owned().await;
         let stem = entry.id.clone();
         let (name, bytes) = tokio::task::spawn_blocking(move || {
             artifact_file(&slot.state, &stem, req.artifact, req.format)

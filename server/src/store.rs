@@ -22,7 +22,44 @@ pub struct MeshSlot {
     /// The current state.
     pub state: PipelineState,
     /// Per implementation, the data it keeps between calls on this mesh.
-    pub caches: HashMap<(StageKind, String), StageCache>,
+    pub caches: StageCaches,
+}
+
+/// The stage caches of one mesh, by stage and implementation. Only calls
+/// holding the slot's exclusive lock touch them; the mutex is there
+/// because a cache need not be `Sync` while the slot, read by exports
+/// side by side, must be. Under `&mut` it is never contended.
+#[derive(Default)]
+pub struct StageCaches(Mutex<HashMap<(StageKind, String), StageCache>>);
+
+impl StageCaches {
+    fn map(&mut self) -> &mut HashMap<(StageKind, String), StageCache> {
+        self.0.get_mut().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Takes the cache of `key` out (none if there is none yet).
+    pub fn take(&mut self, key: &(StageKind, String)) -> StageCache {
+        self.map().remove(key).unwrap_or(None)
+    }
+
+    /// Puts the cache of `key` back.
+    pub fn put(&mut self, key: (StageKind, String), cache: StageCache) {
+        self.map().insert(key, cache);
+    }
+
+    /// Drops the caches of stages after `kind`.
+    pub fn keep_through(&mut self, kind: StageKind) {
+        self.map().retain(|(k, _), _| *k <= kind);
+    }
+
+    /// The stages that hold a cache.
+    fn kinds(&self) -> Vec<StageKind> {
+        let map = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        map.iter()
+            .filter(|(_, cache)| cache.is_some())
+            .map(|((kind, _), _)| *kind)
+            .collect()
+    }
 }
 
 impl MeshSlot {
@@ -32,9 +69,10 @@ impl MeshSlot {
         let tets = state.mesh.mesh().tet_count() as u64;
         let caches: u64 = self
             .caches
-            .iter()
-            .filter(|((kind, _), cache)| cache.is_some() && through.is_none_or(|t| *kind <= t))
-            .map(|((kind, _), _)| cache_bytes(*kind, tets))
+            .kinds()
+            .into_iter()
+            .filter(|kind| through.is_none_or(|t| *kind <= t))
+            .map(|kind| cache_bytes(kind, tets))
             .sum();
         state.memory_bytes() + caches
     }
@@ -44,8 +82,10 @@ impl MeshSlot {
 pub struct MeshEntry {
     /// Its id.
     pub id: String,
-    /// The state, locked for the duration of each call that reads or runs on it.
-    pub slot: Arc<tokio::sync::Mutex<MeshSlot>>,
+    /// The state: written under an exclusive lock by each call that runs
+    /// on it, read under a shared one by exports, so a client's exports
+    /// of one mesh run side by side.
+    pub slot: Arc<tokio::sync::RwLock<MeshSlot>>,
     /// The info of the current state, for callers that must not wait.
     info: Mutex<pb::MeshInfo>,
     /// Estimated bytes of the current state.
@@ -160,9 +200,9 @@ impl MeshStore {
             id: id.clone(),
             info: Mutex::new(mesh_info(&id, &state)),
             bytes: AtomicU64::new(bytes),
-            slot: Arc::new(tokio::sync::Mutex::new(MeshSlot {
+            slot: Arc::new(tokio::sync::RwLock::new(MeshSlot {
                 state,
-                caches: HashMap::new(),
+                caches: StageCaches::default(),
             })),
             deleted: AtomicBool::new(false),
         });
@@ -238,7 +278,7 @@ impl MeshStore {
     /// leaves the mesh resident, so memory and disk agree.
     pub async fn delete(&self, id: &str) -> Result<(), Status> {
         let entry = self.get(id)?;
-        let _slot = entry.slot.lock().await;
+        let _slot = entry.slot.write().await;
         if entry.is_deleted() {
             return Err(Status::not_found(format!(
                 "mesh {} was deleted by another call",
@@ -370,6 +410,55 @@ mod tests {
         let left: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
         assert!(left.is_empty(), "{left:?}");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[tokio::test]
+    async fn exports_of_one_mesh_share_it_and_a_stage_waits_for_them() {
+        let limits = Limits {
+            max_meshes: 4,
+            max_memory_bytes: 1 << 30,
+            max_message_bytes: 1 << 20,
+            max_upload_bytes: 1 << 30,
+        };
+        let store = MeshStore::new(limits, Ledger::new(limits, || 0), None);
+        let reservation = store.ledger.reserve(1, 0, "test").unwrap();
+        let entry = store.add(bent_tube(), reservation).unwrap();
+        let first = entry.slot.clone().read_owned().await;
+        let second = tokio::time::timeout(
+            std::time::Duration::from_secs(10),
+            entry.slot.clone().read_owned(),
+        )
+        .await
+        .expect("a second export does not wait for the first");
+        assert!(entry.slot.try_write().is_err(), "a stage waits for exports");
+        drop(first);
+        assert!(
+            entry.slot.try_write().is_err(),
+            "a stage waits for every export"
+        );
+        drop(second);
+        assert!(entry.slot.try_write().is_ok());
+    }
+
+    #[test]
+    fn stage_caches_are_taken_put_back_and_dropped_after_a_stage() {
+        let mut caches = StageCaches::default();
+        let key = |kind| (kind, "builtin".to_string());
+        caches.put(key(StageKind::Rounding), Some(Box::new(1u8)));
+        caches.put(key(StageKind::Quantize), Some(Box::new(2u8)));
+        caches.put(key(StageKind::Repair), None);
+        let mut kinds = caches.kinds();
+        kinds.sort();
+        assert_eq!(kinds, [StageKind::Rounding, StageKind::Quantize]);
+        caches.keep_through(StageKind::HardAlign);
+        assert_eq!(caches.kinds(), [StageKind::Rounding]);
+        let taken = caches.take(&key(StageKind::Rounding));
+        assert_eq!(
+            taken.and_then(|c| c.downcast::<u8>().ok()).map(|b| *b),
+            Some(1)
+        );
+        assert!(caches.take(&key(StageKind::Rounding)).is_none());
+        assert!(caches.kinds().is_empty());
     }
 
     #[test]

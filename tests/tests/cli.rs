@@ -75,6 +75,38 @@ fn run_without_a_server_uses_a_private_daemon_and_writes_the_outputs() {
             assert_eq!(stdout.contains(&path.display().to_string()), ran);
         }
     }
+    // Fetched a few at a time, the files are still listed in one fixed
+    // order, each once and each whole by the time it is listed.
+    if report.get("hex").is_some() {
+        let listed: Vec<&str> = stdout
+            .lines()
+            .filter(|l| !l.starts_with("verdict"))
+            .collect();
+        let expected: Vec<String> = [
+            "report.json",
+            "labels.mesh",
+            "labels.vtk",
+            "domain.mesh",
+            "domain.vtk",
+            "hex.mesh",
+            "hex.vtk",
+            "quality.svg",
+            "quality_raw.svg",
+            "input.png",
+            "domain.png",
+            "hex.png",
+            "report.html",
+        ]
+        .iter()
+        .map(|f| out.join(f).display().to_string())
+        .collect();
+        assert_eq!(listed, expected, "{stdout}");
+        let html = std::fs::read_to_string(out.join("report.html")).expect("report.html reads");
+        assert!(
+            html.trim_end().ends_with("</html>"),
+            "report.html is cut short"
+        );
+    }
     // The hex mesh carries its per-hex quality, one value per hex.
     if report.get("hex").is_some() {
         let vtk = std::fs::read_to_string(out.join("hex.vtk")).expect("hex.vtk reads");

@@ -274,8 +274,9 @@ pub fn hausdorff(a: &[Triangle], b: &[Triangle], spacing: f64) -> Hausdorff {
         }
         (worst, count)
     };
-    let (a_to_b, na) = one_side(a, b);
-    let (b_to_a, nb) = one_side(b, a);
+    // Each side is a running maximum in sample order, so on two threads
+    // the distances are the ones one thread finds.
+    let ((a_to_b, na), (b_to_a, nb)) = rayon::join(|| one_side(a, b), || one_side(b, a));
     Hausdorff {
         a_to_b,
         b_to_a,

@@ -251,7 +251,6 @@ pub fn bounding_box_diagonal(input: &TetMesh) -> f64 {
 /// prepared (`PipelineState::mesh`: its split leaves the boundary surface
 /// and the volume as they were), whichever stage made `hex`.
 pub fn quality_report(hex: &HexMesh, input: &TetMesh) -> QualityReport {
-    let quality = hex_quality(hex);
     let boundary = hex_boundary(hex);
     let positions = input.positions();
     let input_triangles: Vec<Triangle> = input
@@ -262,10 +261,21 @@ pub fn quality_report(hex: &HexMesh, input: &TetMesh) -> QualityReport {
         .collect();
     let diagonal = bounding_box_diagonal(input);
     let hex_triangles = quad_triangles(hex, &boundary.quads);
-    let hausdorff = hausdorff(
-        &hex_triangles,
-        &input_triangles,
-        diagonal * HAUSDORFF_SPACING,
+    // The distance (most of the report's time) beside the per-hex measures.
+    let (hausdorff, (quality, edge_length, hex_volume)) = rayon::join(
+        || {
+            hausdorff(
+                &hex_triangles,
+                &input_triangles,
+                diagonal * HAUSDORFF_SPACING,
+            )
+        },
+        || {
+            let volume = (0..hex.hexes.len())
+                .map(|h| hex_volume(&hex_points(hex, h)))
+                .sum::<f64>();
+            (hex_quality(hex), Summary::of(&edge_lengths(hex)), volume)
+        },
     );
     let conn = input.conn();
     let input_euler_characteristic = conn.vertex_on_boundary.iter().filter(|&&b| b).count() as i64
@@ -276,15 +286,13 @@ pub fn quality_report(hex: &HexMesh, input: &TetMesh) -> QualityReport {
         scaled_jacobian: Summary::of(&quality.scaled_jacobian),
         shape: Summary::of(&quality.shape),
         stretch: Summary::of(&quality.stretch),
-        edge_length: Summary::of(&edge_lengths(hex)),
+        edge_length,
         quality,
         boundary,
         input_euler_characteristic,
         hausdorff,
         diagonal,
-        hex_volume: (0..hex.hexes.len())
-            .map(|h| hex_volume(&hex_points(hex, h)))
-            .sum(),
+        hex_volume,
         input_volume: input.volume(),
     }
 }

@@ -106,9 +106,30 @@ pub fn render_png(scene: &Scene, width: u32, height: u32) -> Result<Vec<u8>, Ren
             pixmap.stroke_path(&path, &line, &stroke, Transform::identity(), None);
         }
     }
-    pixmap
-        .encode_png()
-        .map_err(|e| RenderError::Encode(e.to_string()))
+    encode_png(&pixmap).map_err(|e| RenderError::Encode(e.to_string()))
+}
+
+/// The pixmap as an 8-bit RGBA PNG, compressed for speed: tiny-skia's own
+/// encoder uses the `png` crate's default level, whose deflate took about
+/// half of each picture's time (perf on `sphere`'s three pictures), and the
+/// pictures are previews written on every run, not archives.
+fn encode_png(pixmap: &Pixmap) -> Result<Vec<u8>, png::EncodingError> {
+    // PNG stores straight alpha, tiny-skia premultiplied.
+    let rgba: Vec<u8> = pixmap
+        .pixels()
+        .iter()
+        .flat_map(|p| {
+            let c = p.demultiply();
+            [c.red(), c.green(), c.blue(), c.alpha()]
+        })
+        .collect();
+    let mut data = Vec::new();
+    let mut encoder = png::Encoder::new(&mut data, pixmap.width(), pixmap.height());
+    encoder.set_color(png::ColorType::Rgba);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::Fast);
+    encoder.write_header()?.write_image_data(&rgba)?;
+    Ok(data)
 }
 
 /// The unit normal of a planar-ish polygon (Newell's method).
@@ -128,6 +149,22 @@ fn normal(f: &[Vec3]) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_fast_encoding_holds_the_same_pixels_as_tiny_skias_own() {
+        // Opaque, translucent and empty pixels: straight alpha must survive.
+        let mut pixmap = Pixmap::new(40, 30).unwrap();
+        pixmap.fill(Color::from_rgba8(250, 250, 250, 255));
+        let mut paint = Paint::default();
+        paint.set_color_rgba8(30, 90, 200, 110);
+        let rect = tiny_skia::Rect::from_xywh(5.0, 5.0, 20.0, 12.0).unwrap();
+        pixmap.fill_rect(rect, &paint, Transform::identity(), None);
+        pixmap.pixels_mut()[0] = tiny_skia::PremultipliedColorU8::TRANSPARENT;
+        let ours = Pixmap::decode_png(&encode_png(&pixmap).unwrap()).unwrap();
+        let theirs = Pixmap::decode_png(&pixmap.encode_png().unwrap()).unwrap();
+        assert_eq!(ours.data(), theirs.data());
+        assert!(ours.pixels().iter().any(|p| p.alpha() == 0));
+    }
 
     #[test]
     fn a_triangle_facing_the_viewer_is_drawn_and_one_facing_away_is_not() {
