@@ -34,7 +34,7 @@ pub use histogram::{
 };
 pub use quality_report::{
     HexQuality, QualityReport, Summary, bounding_box_diagonal, hex_quality, hex_volume,
-    quality_report,
+    quality_report, relative_hausdorff,
 };
 pub use stage::{
     ExtractHex, ExtractOptions, Extraction, boundary_patches_json, extract_and_report, extract_hex,

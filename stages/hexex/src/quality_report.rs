@@ -252,13 +252,7 @@ pub fn bounding_box_diagonal(input: &TetMesh) -> f64 {
 /// and the volume as they were), whichever stage made `hex`.
 pub fn quality_report(hex: &HexMesh, input: &TetMesh) -> QualityReport {
     let boundary = hex_boundary(hex);
-    let positions = input.positions();
-    let input_triangles: Vec<Triangle> = input
-        .conn()
-        .boundary
-        .iter()
-        .map(|b| b.vertices.map(|v| positions[v]))
-        .collect();
+    let input_triangles = boundary_triangles(input);
     let diagonal = bounding_box_diagonal(input);
     let hex_triangles = quad_triangles(hex, &boundary.quads);
     // The distance (most of the report's time) beside the per-hex measures.
@@ -297,6 +291,31 @@ pub fn quality_report(hex: &HexMesh, input: &TetMesh) -> QualityReport {
     }
 }
 
+/// The boundary triangles of a tet mesh.
+fn boundary_triangles(input: &TetMesh) -> Vec<Triangle> {
+    let positions = input.positions();
+    input
+        .conn()
+        .boundary
+        .iter()
+        .map(|b| b.vertices.map(|v| positions[v]))
+        .collect()
+}
+
+/// The Hausdorff distance between `hex`'s boundary and `input`'s over the
+/// diagonal of `input`'s bounding box, as [`quality_report`] measures it
+/// (the report's `hausdorff_rel`), without the rest of the report.
+pub fn relative_hausdorff(hex: &HexMesh, input: &TetMesh) -> f64 {
+    let diagonal = bounding_box_diagonal(input);
+    let quads = hex_boundary(hex).quads;
+    let h = hausdorff(
+        &quad_triangles(hex, &quads),
+        &boundary_triangles(input),
+        diagonal * HAUSDORFF_SPACING,
+    );
+    h.distance() / diagonal
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -318,6 +337,19 @@ mod tests {
         let mut p = unit_cube();
         p[6].z += 0.4;
         assert!((hex_volume(&p) - 1.1).abs() < 1e-14);
+    }
+
+    #[test]
+    fn the_hausdorff_alone_is_the_reports() {
+        let input = polycube_testkit::kuhn_cube(2);
+        let mut hex = HexMesh::new(unit_cube().to_vec(), vec![[0, 1, 2, 3, 4, 5, 6, 7]]);
+        assert!(relative_hausdorff(&hex, &input) < 1e-12);
+        // A corner pulled out along the diagonal by 0.3: the hex boundary
+        // is then 0.3 from the input at that corner, the farthest point.
+        hex.positions[6] += Vec3::repeat(0.3 / 3f64.sqrt());
+        let alone = relative_hausdorff(&hex, &input);
+        assert_eq!(alone, quality_report(&hex, &input).hausdorff_relative());
+        assert!((alone - 0.3 / 3f64.sqrt()).abs() < 1e-12, "{alone}");
     }
 
     #[test]

@@ -24,9 +24,10 @@ use std::time::Instant;
 
 use polycube_hexex::{
     QualityReport, Summary, bounding_box_diagonal, hex_boundary, hex_quality, hex_section,
-    histogram_json, quality_report,
+    histogram_json, quality_report, relative_hausdorff,
 };
 use polycube_mesh::HexMesh;
+use polycube_pipeline::verdict::HAUSDORFF_TOLERANCE;
 use polycube_pipeline::{
     ParamSpec, ParamType, Params, PipelineState, RunContext, Stage, StageError, StageInfo,
     StageKind,
@@ -180,6 +181,7 @@ impl ImproveOptions {
             ascent: AscentOptions {
                 rounds: params.usize("raise_rounds", d.ascent.rounds)?,
                 below: params.f64("raise_below", d.ascent.below)?,
+                ..d.ascent
             },
         };
         if !(o.depth > 0.0 && o.depth < 1.0) {
@@ -553,6 +555,47 @@ fn best_candidate(
     Ok((best, tried))
 }
 
+/// Flat even with the layer: the last resort lets the boundary of those
+/// hexes leave the surface a little (`smoothing::release_flat`), then the
+/// ascent the flat hexes held back raises them, the released vertices
+/// moving too; should that take the boundary beyond what a valid mesh
+/// allows, the ascent runs again with them where the release left them.
+/// The report's `release` section (null without a release).
+fn release_and_raise(
+    best: &mut Candidate,
+    input: &polycube_mesh::TetMesh,
+    surface: &Surface,
+    diagonal: f64,
+    options: &ImproveOptions,
+    cancelled: &(dyn Fn() -> Result<(), StageError> + Sync),
+) -> Result<Value, StageError> {
+    if !options.smooth || best.min > RELEASE_BELOW {
+        return Ok(Value::Null);
+    }
+    let r = release_flat(&mut best.hex, Some(surface), &options.smoothing, cancelled)?;
+    best.min = min_scaled_jacobian(&best.hex);
+    let release = json!({
+        "released_vertices": r.released_vertices,
+        "max_release_distance_rel": finite(r.max_release_distance / diagonal),
+        "min_scaled_jacobian": finite(best.min),
+    });
+    if options.ascent.rounds > 0 {
+        let released = best.hex.clone();
+        let mut a = raise_minimum(&mut best.hex, Some(surface), &options.ascent, cancelled)?;
+        if relative_hausdorff(&best.hex, input) > HAUSDORFF_TOLERANCE {
+            best.hex = released;
+            let held = AscentOptions {
+                move_released: false,
+                ..options.ascent
+            };
+            a = raise_minimum(&mut best.hex, Some(surface), &held, cancelled)?;
+        }
+        best.min = a.min_scaled_jacobian[1];
+        best.ascent = ascent_json(&a);
+    }
+    Ok(release)
+}
+
 /// What [`improve`] made: the final mesh and its two report sections.
 #[derive(Debug, Clone)]
 pub struct Improved {
@@ -628,24 +671,7 @@ pub fn improve(
             snap_kept = false;
         }
     }
-    // Flat even with the layer: the last resort lets the boundary of those
-    // hexes leave the surface a little (smoothing::release_flat).
-    let mut release = Value::Null;
-    if options.smooth && best.min <= RELEASE_BELOW {
-        let r = release_flat(&mut best.hex, Some(&surface), &options.smoothing, cancelled)?;
-        best.min = min_scaled_jacobian(&best.hex);
-        release = json!({
-            "released_vertices": r.released_vertices,
-            "max_release_distance_rel": finite(r.max_release_distance / diagonal),
-            "min_scaled_jacobian": finite(best.min),
-        });
-    }
-    // After a release, the ascent the flat hexes held back.
-    if options.smooth && options.ascent.rounds > 0 && !release.is_null() {
-        let a = raise_minimum(&mut best.hex, Some(&surface), &options.ascent, cancelled)?;
-        best.min = a.min_scaled_jacobian[1];
-        best.ascent = ascent_json(&a);
-    }
+    let release = release_and_raise(&mut best, input, &surface, diagonal, options, cancelled)?;
     let t_improve = start.elapsed().as_secs_f64();
     cancelled()?;
 

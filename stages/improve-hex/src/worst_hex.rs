@@ -54,6 +54,10 @@ pub struct AscentOptions {
     /// Scaled Jacobian below which a hex's vertices take part, and which no
     /// hex above it may fall below.
     pub below: f64,
+    /// Whether the boundary vertices a release took off the surface move
+    /// (within the depth the release reached of their feet on the
+    /// surface) or stay where the release left them.
+    pub move_released: bool,
 }
 
 impl Default for AscentOptions {
@@ -61,6 +65,7 @@ impl Default for AscentOptions {
         AscentOptions {
             rounds: DEFAULT_ROUNDS,
             below: RAISE_BELOW,
+            move_released: true,
         }
     }
 }
@@ -124,6 +129,15 @@ enum Freedom {
     Cut {
         reach: f64,
     },
+    /// Released from a flat hex (off the surface): anywhere within `depth`
+    /// of `foot`, its closest point on the input surface as the ascent
+    /// starts, `depth` being the furthest any released vertex then is from
+    /// the surface, so the hex boundary strays from the input no further
+    /// than the release took it.
+    Released {
+        foot: Vec3,
+        depth: f64,
+    },
     Fixed,
 }
 
@@ -169,13 +183,16 @@ pub fn raise_minimum(
     for &v in quads.iter().flatten() {
         boundary[v] = true;
     }
-    let mut freedom: Vec<Option<Freedom>> = vec![None; hex.positions.len()];
     let mut hints = Hints::default();
-    let mut flat_corner = vec![None; hex.positions.len()];
-    if let Some(q) = &query {
-        hold_released(hex, &adjacency, &boundary, q, &mut freedom, &mut hints);
-        flat_corner = flat_crease_corners(hex, &adjacency, &quads, q, &mut hints);
-    }
+    let (mut freedom, flat_corner) = boundary_freedom(
+        hex,
+        &adjacency,
+        &quads,
+        &boundary,
+        query.as_ref(),
+        options,
+        &mut hints,
+    );
     let start = hex.positions.clone();
     let mut best = (min0, below0);
     let mut stalled = 0;
@@ -271,20 +288,59 @@ fn worst_first(hex: &HexMesh, adjacency: &Adjacency, sj: &[f64], below: f64) -> 
     order.into_iter().map(|(_, v)| v).collect()
 }
 
-/// Fixes the boundary vertices off the surface and the boundary vertices of
-/// their hexes: those were released from a flat hex at a knife edge
-/// (`smoothing::release_flat`), and moving them would uncover the cut tip.
+/// The freedoms known before the ascent (the released vertices and the
+/// boundary vertices of their hexes, see [`hold_released`]; the others are
+/// classified when first visited) and the polycube corners on smooth
+/// creases with their reach ([`flat_crease_corners`]).
+fn boundary_freedom(
+    hex: &HexMesh,
+    adjacency: &Adjacency,
+    quads: &[[usize; 4]],
+    boundary: &[bool],
+    query: Option<&SurfaceQuery>,
+    options: &AscentOptions,
+    hints: &mut Hints,
+) -> (Vec<Option<Freedom>>, Vec<Option<f64>>) {
+    let mut freedom: Vec<Option<Freedom>> = vec![None; hex.positions.len()];
+    let mut flat_corner = vec![None; hex.positions.len()];
+    if let Some(q) = query {
+        hold_released(
+            hex,
+            adjacency,
+            boundary,
+            q,
+            options.move_released,
+            &mut freedom,
+            hints,
+        );
+        flat_corner = flat_crease_corners(hex, adjacency, quads, q, hints);
+    }
+    (freedom, flat_corner)
+}
+
+/// The boundary vertices off the surface were released from a flat hex at
+/// a knife edge (`smoothing::release_flat`): the on-surface boundary
+/// vertices of their hexes stay fixed, since sliding them would uncover
+/// the cut tip, and the released ones move within the depth the release
+/// reached of their feet on the surface (`Freedom::Released`), so
+/// the hexes it left at its floor can still be raised (ribbed_bracket's
+/// rib ends, one hex thick).
 fn hold_released(
     hex: &HexMesh,
     adjacency: &Adjacency,
     boundary: &[bool],
     query: &SurfaceQuery,
+    move_released: bool,
     freedom: &mut [Option<Freedom>],
     hints: &mut Hints,
 ) {
+    let mut released = Vec::new();
     for v in (0..hex.positions.len()).filter(|&v| boundary[v]) {
         let h = local_length(hex, adjacency.of(v), v);
-        if query.distance(&hex.positions[v], &mut hints.surface) > ON_CREASE * h {
+        let (foot, _) = query.project(&hex.positions[v], &mut hints.surface);
+        let depth = (foot - hex.positions[v]).norm();
+        if depth > ON_CREASE * h {
+            released.push((v, foot, depth));
             for &(hh, _) in adjacency.of(v) {
                 for &u in &hex.hexes[hh] {
                     if boundary[u] {
@@ -293,6 +349,13 @@ fn hold_released(
                 }
             }
         }
+    }
+    if !move_released {
+        return;
+    }
+    let depth = released.iter().map(|r| r.2).fold(0.0, f64::max);
+    for (v, foot, _) in released {
+        freedom[v] = Some(Freedom::Released { foot, depth });
     }
 }
 
@@ -431,6 +494,7 @@ impl Mover<'_, '_> {
         match self.freedom {
             Freedom::Free => Some(y),
             Freedom::Cut { reach } => ((y - self.start).norm() <= reach).then_some(y),
+            Freedom::Released { foot, depth } => ((y - foot).norm() <= depth).then_some(y),
             Freedom::Fixed => None,
             Freedom::Surface { crease_guard } => {
                 let q = self.query?;
@@ -471,7 +535,7 @@ impl Mover<'_, '_> {
         }
         let mut normal = Vec3::zeros();
         let g = match self.freedom {
-            Freedom::Free | Freedom::Cut { .. } => g,
+            Freedom::Free | Freedom::Cut { .. } | Freedom::Released { .. } => g,
             Freedom::Fixed => return None,
             Freedom::Surface { .. } => {
                 normal = self.query?.project(x, &mut hints.surface).1;
@@ -584,6 +648,42 @@ mod tests {
         assert_eq!(a.min_scaled_jacobian[0], before);
         assert_eq!(a.below, [8, 0]);
         assert!((hex.positions[centre] - Vec3::new(1.0, 1.0, 1.0)).norm() < 0.1);
+    }
+
+    #[test]
+    fn a_released_vertex_moves_within_its_depth_of_the_surface_and_only_when_allowed() {
+        // A 3 x 3 x 1 slab whose top vertex (1, 1, 1) a release left 0.15
+        // under the surface and 0.3 to the side: its four hexes are skewed,
+        // and no other vertex may move (all are on the boundary, the ones
+        // of its hexes held where they are).
+        let base = grid([3, 3, 1], 1.0);
+        let surface = surface_of(&base);
+        let v = 1 + 4 * (1 + 4);
+        assert_eq!(base.positions[v], Vec3::new(1.0, 1.0, 1.0));
+        let mut released = base.clone();
+        released.positions[v] = Vec3::new(1.3, 1.0, 0.85);
+        let foot = Vec3::new(1.3, 1.0, 1.0);
+        let before = min_sj(&released);
+        let run = |move_released: bool| {
+            let mut hex = released.clone();
+            let options = AscentOptions {
+                below: 0.99,
+                move_released,
+                ..AscentOptions::default()
+            };
+            let a = raise_minimum(&mut hex, Some(&surface), &options, &no_cancel).unwrap();
+            (hex, a)
+        };
+        let (held, _) = run(false);
+        assert_eq!(held.positions, released.positions);
+        let (moved, a) = run(true);
+        let after = min_sj(&moved);
+        assert!(after > before + 0.05, "{before} -> {after} ({a:?})");
+        let y = moved.positions[v];
+        assert!((y - foot).norm() <= 0.15 + 1e-12, "{y:?}");
+        for u in (0..base.positions.len()).filter(|&u| u != v) {
+            assert_eq!(moved.positions[u], released.positions[u], "vertex {u}");
+        }
     }
 
     #[test]
