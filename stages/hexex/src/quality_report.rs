@@ -252,18 +252,10 @@ pub fn bounding_box_diagonal(input: &TetMesh) -> f64 {
 /// and the volume as they were), whichever stage made `hex`.
 pub fn quality_report(hex: &HexMesh, input: &TetMesh) -> QualityReport {
     let boundary = hex_boundary(hex);
-    let input_triangles = boundary_triangles(input);
     let diagonal = bounding_box_diagonal(input);
-    let hex_triangles = quad_triangles(hex, &boundary.quads);
     // The distance (most of the report's time) beside the per-hex measures.
     let (hausdorff, (quality, edge_length, hex_volume)) = rayon::join(
-        || {
-            hausdorff(
-                &hex_triangles,
-                &input_triangles,
-                diagonal * HAUSDORFF_SPACING,
-            )
-        },
+        || hausdorff_to_input(hex, &boundary.quads, input, diagonal),
         || {
             let volume = (0..hex.hexes.len())
                 .map(|h| hex_volume(&hex_points(hex, h)))
@@ -291,15 +283,26 @@ pub fn quality_report(hex: &HexMesh, input: &TetMesh) -> QualityReport {
     }
 }
 
-/// The boundary triangles of a tet mesh.
-fn boundary_triangles(input: &TetMesh) -> Vec<Triangle> {
+/// The Hausdorff distance between the boundary `quads` of `hex` and the
+/// boundary of `input`, sampled at [`HAUSDORFF_SPACING`] of `diagonal`.
+fn hausdorff_to_input(
+    hex: &HexMesh,
+    quads: &[[usize; 4]],
+    input: &TetMesh,
+    diagonal: f64,
+) -> Hausdorff {
     let positions = input.positions();
-    input
+    let input_triangles: Vec<Triangle> = input
         .conn()
         .boundary
         .iter()
         .map(|b| b.vertices.map(|v| positions[v]))
-        .collect()
+        .collect();
+    hausdorff(
+        &quad_triangles(hex, quads),
+        &input_triangles,
+        diagonal * HAUSDORFF_SPACING,
+    )
 }
 
 /// The Hausdorff distance between `hex`'s boundary and `input`'s over the
@@ -307,13 +310,7 @@ fn boundary_triangles(input: &TetMesh) -> Vec<Triangle> {
 /// (the report's `hausdorff_rel`), without the rest of the report.
 pub fn relative_hausdorff(hex: &HexMesh, input: &TetMesh) -> f64 {
     let diagonal = bounding_box_diagonal(input);
-    let quads = hex_boundary(hex).quads;
-    let h = hausdorff(
-        &quad_triangles(hex, &quads),
-        &boundary_triangles(input),
-        diagonal * HAUSDORFF_SPACING,
-    );
-    h.distance() / diagonal
+    hausdorff_to_input(hex, &hex_boundary(hex).quads, input, diagonal).distance() / diagonal
 }
 
 #[cfg(test)]

@@ -92,15 +92,24 @@ pub fn min_shape_ratio(p: &[Vec3; 8]) -> f64 {
 /// Shape ratios above this have a square that does not underflow.
 const NO_UNDERFLOW: f64 = 1e-150;
 
-fn chi(s: f64, eps: f64) -> (f64, f64) {
-    // As in frame_energy_in: the same bits without the root.
+/// chi(s, eps) with its first and second derivatives in s. With eps = 0
+/// and s > 0, r = |s| = s exactly (in binary floating point the square
+/// root of a rounded square is the number, short of underflow), so chi = s,
+/// chi' = 1, chi'' = 0: the same bits without the root (eps is 0 once every
+/// frame is positive, which is most of the smoothing). Inlined, the callers
+/// that need no second derivative do not compute it.
+#[inline]
+fn chi(s: f64, eps: f64) -> (f64, f64, f64) {
     if eps == 0.0 && s > NO_UNDERFLOW {
-        return (s, 1.0);
+        return (s, 1.0, 0.0);
     }
     let r = (eps * eps + s * s).sqrt();
     let value = 0.5 * (s + r);
-    let slope = if r > 0.0 { 0.5 * (1.0 + s / r) } else { 1.0 };
-    (value, slope)
+    if r > 0.0 {
+        (value, 0.5 * (1.0 + s / r), 0.5 * eps * eps / (r * r * r))
+    } else {
+        (value, 1.0, 0.0)
+    }
 }
 
 /// The energy of one frame alone, as [`frame_energy`] computes it (the same
@@ -116,7 +125,7 @@ fn frame_energy_and_shape(j: &[Vec3; 3], eps: f64) -> Option<(f64, f64)> {
         return None;
     }
     let s = j[0].cross(&j[1]).dot(&j[2]) / (m * m.sqrt());
-    let (c, _) = chi(s, eps);
+    let (c, _, _) = chi(s, eps);
     if c <= 0.0 {
         return None;
     }
@@ -150,7 +159,7 @@ pub fn frame_energy(j: &[Vec3; 3], eps: f64) -> Option<(f64, [Vec3; 3])> {
     let det = j[0].cross(&j[1]).dot(&j[2]);
     let m32 = m * m.sqrt();
     let s = det / m32;
-    let (c, dc) = chi(s, eps);
+    let (c, dc, _) = chi(s, eps);
     if c <= 0.0 {
         return None;
     }
@@ -179,25 +188,10 @@ pub fn frame_energy_in(j: &[Vec3; 3], w: &[f64; 3], eps: f64) -> Option<(f64, Ve
     let m32 = m * m.sqrt();
     let m52 = m32 * m;
     let s = det / m32;
-    // With eps = 0 and s > 0, r = |s| = s exactly (in binary floating
-    // point the square root of a rounded square is the number, short of
-    // underflow), so chi = s, chi' = 1, chi'' = 0: the same bits without
-    // the root (eps is 0 once every frame is positive, which is most of
-    // the smoothing).
-    let (c, dc, ddc) = if eps == 0.0 && s > NO_UNDERFLOW {
-        (s, 1.0, 0.0)
-    } else {
-        let r = (eps * eps + s * s).sqrt();
-        let c = 0.5 * (s + r);
-        if c <= 0.0 {
-            return None;
-        }
-        if r > 0.0 {
-            (c, 0.5 * (1.0 + s / r), 0.5 * eps * eps / (r * r * r))
-        } else {
-            (c, 1.0, 0.0)
-        }
-    };
+    let (c, dc, ddc) = chi(s, eps);
+    if c <= 0.0 {
+        return None;
+    }
     let energy = 1.0 / c;
     let de = -dc / (c * c);
     let dde = 2.0 * dc * dc / (c * c * c) - ddc / (c * c);
@@ -457,7 +451,9 @@ mod tests {
         let mut s = 1.0;
         while s > 1e-140 {
             for t in [s, s * 0.7391, s * 0.31] {
-                assert_eq!(chi(t, 0.0), long(t), "s = {t}");
+                let (c, dc, ddc) = chi(t, 0.0);
+                assert_eq!((c, dc), long(t), "s = {t}");
+                assert_eq!(ddc, 0.0);
             }
             s *= 0.83;
         }

@@ -155,6 +155,10 @@ mod tests {
         // Opaque, translucent and empty pixels: straight alpha must survive.
         let mut pixmap = Pixmap::new(40, 30).unwrap();
         pixmap.fill(Color::from_rgba8(250, 250, 250, 255));
+        // A translucent first row, as over no background.
+        for p in &mut pixmap.pixels_mut()[..40] {
+            *p = tiny_skia::PremultipliedColorU8::from_rgba(40, 20, 60, 120).unwrap();
+        }
         let mut paint = Paint::default();
         paint.set_color_rgba8(30, 90, 200, 110);
         let rect = tiny_skia::Rect::from_xywh(5.0, 5.0, 20.0, 12.0).unwrap();
@@ -164,6 +168,8 @@ mod tests {
         let theirs = Pixmap::decode_png(&pixmap.encode_png().unwrap()).unwrap();
         assert_eq!(ours.data(), theirs.data());
         assert!(ours.pixels().iter().any(|p| p.alpha() == 0));
+        assert!(ours.pixels().iter().any(|p| p.alpha() == 120));
+        assert!(ours.pixels().iter().any(|p| p.alpha() == 255));
     }
 
     #[test]
