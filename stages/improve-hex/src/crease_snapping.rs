@@ -8,8 +8,9 @@
 //! boundary quads chamfer it by up to half an edge (nut 1.5% of the
 //! diagonal). Here each crease chain (corner to corner) the hex boundary does
 //! not follow gets the boundary edge path nearest to it, a shortest path in
-//! a tube around the chain, snapped onto it; the smoothing then keeps those
-//! vertices on the crease like any other crease vertex.
+//! a tube around the chain ([`WIDE_TUBE`] where [`TUBE`] holds none), snapped
+//! onto it; the smoothing then keeps those vertices on the crease like any
+//! other crease vertex.
 //!
 //! A path vertex is snapped only where that is safe: not where the path
 //! turns inside a quad (a staircase across a diagonal crease would flatten
@@ -18,8 +19,9 @@
 //! smaller of its scaled Jacobian before and [`SNAP_FLOOR`]. An end goes to
 //! the chain's corner. The snap of a chain is kept only if it brings the
 //! boundary nearer the input there: the largest distance between the quads
-//! around the chain and the input (both ways) must not grow and their sum
-//! must shrink. Otherwise the chain is left cut across, as before.
+//! around the chain and the input (both ways) must not grow (must shrink by
+//! [`WIDE_GAIN`] for a path of the wide tube) and their sum must shrink.
+//! Otherwise the chain is left cut across, as before.
 
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap, HashSet};
@@ -35,6 +37,16 @@ use crate::surface::{Surface, SurfaceQuery};
 /// How far from a chain, in local boundary edge lengths, the path may run:
 /// a crease parallel to a grid line lies within half an edge of one.
 pub const TUBE: f64 = 0.75;
+
+/// The tube tried where [`TUBE`] holds no path along a chain.
+pub const WIDE_TUBE: f64 = 1.0;
+
+/// The factor by which a snap onto a path of [`WIDE_TUBE`] must bring the
+/// largest distance around the chain down. On mug's handle such snaps that
+/// gained less than 1% there cost the mesh 0.56 -> 0.46 in its worst hex
+/// and 0.71% -> 0.87% in Hausdorff; rocker's boss rim gains 6% (Hausdorff
+/// 1.17% -> 1.01%) and gear's tooth tips all of it (1.72% -> 0.74%).
+pub const WIDE_GAIN: f64 = 0.95;
 
 /// The scaled Jacobian a snap may take a hex down to (unless it was lower).
 pub const SNAP_FLOOR: f64 = 0.3;
@@ -192,6 +204,43 @@ fn path_in_tube(
     None
 }
 
+/// The boundary vertices within `width` local edge lengths of `chain`
+/// (each with its distance to it) and the path through them between the
+/// chain's ends; `None` when they hold no such path.
+fn path_along(
+    hex: &HexMesh,
+    graph: &BoundaryGraph,
+    boundary: &[usize],
+    longest: f64,
+    chain: &[Vec3],
+    width: f64,
+) -> Option<(HashMap<usize, f64>, Vec<usize>)> {
+    let (lo, hi) = chain.iter().fold(
+        (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+    );
+    let reach = width * longest;
+    let mut tube: Vec<(usize, f64)> = boundary
+        .iter()
+        .filter(|&&v| {
+            let x = hex.positions[v];
+            (0..3).all(|i| x[i] >= lo[i] - reach && x[i] <= hi[i] + reach)
+        })
+        .filter_map(|&v| {
+            let d = closest_on_chain(chain, &hex.positions[v]).0;
+            (d <= width * graph.length[&v]).then_some((v, d))
+        })
+        .collect();
+    tube.sort_unstable_by_key(|t| t.0);
+    let from = path_end(hex, graph, &tube, &chain[0])?;
+    let to = path_end(hex, graph, &tube, &chain[chain.len() - 1])?;
+    let tube: HashMap<usize, f64> = tube.into_iter().collect();
+    let path = (from != to)
+        .then(|| path_in_tube(hex, graph, &tube, from, to))
+        .flatten()?;
+    Some((tube, path))
+}
+
 /// Snaps a boundary path of `hex` onto every crease chain of `surface` it
 /// cuts across, where that is safe and brings the boundary nearer the input
 /// there (see the module comment).
@@ -224,36 +273,13 @@ pub fn snap_to_creases(hex: &mut HexMesh, surface: &Surface) -> CreaseSnapping {
         .collect();
     let mut moved: HashSet<usize> = HashSet::new();
     for chain in &surface.chains {
-        let (lo, hi) = chain.iter().fold(
-            (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY)),
-            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
-        );
-        let reach = TUBE * longest;
-        let mut tube: Vec<(usize, f64)> = boundary
-            .iter()
-            .filter(|&&v| {
-                let x = hex.positions[v];
-                (0..3).all(|i| x[i] >= lo[i] - reach && x[i] <= hi[i] + reach)
-            })
-            .filter_map(|&v| {
-                let d = closest_on_chain(chain, &hex.positions[v]).0;
-                (d <= TUBE * graph.length[&v]).then_some((v, d))
-            })
-            .collect();
-        tube.sort_unstable_by_key(|t| t.0);
-        let ends = (
-            path_end(hex, &graph, &tube, &chain[0]),
-            path_end(hex, &graph, &tube, &chain[chain.len() - 1]),
-        );
-        let tube: HashMap<usize, f64> = tube.into_iter().collect();
-        let (Some(from), Some(to)) = ends else {
-            report.left += 1;
-            continue;
-        };
-        let Some(path) = (from != to)
-            .then(|| path_in_tube(hex, &graph, &tube, from, to))
-            .flatten()
-        else {
+        // A crease across the middle of a quad column, at a convex edge the
+        // quads chamfer, lies about one edge length from both columns (the
+        // chamfer's chord is shorter than the surface path): the wider tube
+        // finds it (gear's tooth tips), only where the narrow one did not.
+        let Some((width, tube, path)) = [TUBE, WIDE_TUBE].into_iter().find_map(|width| {
+            path_along(hex, &graph, &boundary, longest, chain, width).map(|(t, p)| (width, t, p))
+        }) else {
             report.left += 1;
             continue;
         };
@@ -277,7 +303,15 @@ pub fn snap_to_creases(hex: &mut HexMesh, surface: &Surface) -> CreaseSnapping {
             }
         }
         let after = local_distance(hex, &graph.quads, &nearby, chain, &query);
-        if !snapped.is_empty() && after.0 <= before.0 && after.1 < before.1 {
+        // A path of the wide tube moves vertices up to an edge length and
+        // fixes them on the crease, which holds padding and smoothing back
+        // there; it pays only where the boundary comes markedly nearer.
+        let largest = if width > TUBE {
+            WIDE_GAIN * before.0
+        } else {
+            before.0
+        };
+        if !snapped.is_empty() && after.0 <= largest && after.1 < before.1 {
             moved.extend(snapped.iter().map(|s| s.0));
             report.snapped += 1;
         } else {
@@ -437,29 +471,27 @@ mod tests {
     use crate::surface::DEFAULT_FEATURE_ANGLE;
     use crate::test_meshes::{grid, min_sj, surface_of};
 
-    /// The roof over a 4 x 4 block: two planes meeting at a ridge along y at
-    /// x = 1.6, 44 degrees apart, so a crease between two grid columns.
-    fn roof(x: f64) -> f64 {
-        2.0 - 0.4 * (x - 1.6).abs()
-    }
-
-    fn roofed_block() -> (HexMesh, Surface) {
+    /// A 4 x 4 x 2 block of unit cubes, `depth` deep in y, under the roof
+    /// `height(x)` whose ridge runs along y at x = `ridge`, and the input
+    /// surface of that solid.
+    fn block_under(height: fn(f64) -> f64, ridge: f64, depth: f64) -> (HexMesh, Surface) {
         let mut hex = grid([4, 4, 2], 1.0);
         for p in &mut hex.positions {
-            p.z *= roof(p.x) / 2.0;
+            p.y *= depth / 4.0;
+            p.z *= height(p.x) / 2.0;
         }
-        let (z0, z4) = (roof(0.0), roof(4.0));
+        let (z0, top, z4) = (height(0.0), height(ridge), height(4.0));
         let positions = [
             [0.0, 0.0, 0.0],
             [4.0, 0.0, 0.0],
-            [4.0, 4.0, 0.0],
-            [0.0, 4.0, 0.0],
+            [4.0, depth, 0.0],
+            [0.0, depth, 0.0],
             [0.0, 0.0, z0],
-            [1.6, 0.0, 2.0],
+            [ridge, 0.0, top],
             [4.0, 0.0, z4],
-            [0.0, 4.0, z0],
-            [1.6, 4.0, 2.0],
-            [4.0, 4.0, z4],
+            [0.0, depth, z0],
+            [ridge, depth, top],
+            [4.0, depth, z4],
         ]
         .map(|[x, y, z]| Vec3::new(x, y, z));
         let triangles = [
@@ -482,6 +514,16 @@ mod tests {
         ];
         let surface = Surface::from_indexed(&positions, &triangles, DEFAULT_FEATURE_ANGLE);
         (hex, surface)
+    }
+
+    /// The roof over a 4 x 4 block: two planes meeting at a ridge along y at
+    /// x = 1.6, 44 degrees apart, so a crease between two grid columns.
+    fn roof(x: f64) -> f64 {
+        2.0 - 0.4 * (x - 1.6).abs()
+    }
+
+    fn roofed_block() -> (HexMesh, Surface) {
+        block_under(roof, 1.6, 4.0)
     }
 
     #[test]
@@ -508,6 +550,57 @@ mod tests {
         let all: Vec<usize> = (0..graph.quads.len()).collect();
         let ridge = [Vec3::new(1.6, 0.0, 2.0), Vec3::new(1.6, 4.0, 2.0)];
         let (largest, _) = local_distance(&hex, &graph.quads, &all, &ridge, &query);
+        assert!(largest < 1e-9, "{largest}");
+    }
+
+    /// The ridge of [`ridged_block`]: planes of slope 1 either side of
+    /// x = 1.5, so a right angle midway between two grid columns.
+    fn ridge(x: f64) -> f64 {
+        3.0 - (x - 1.5).abs()
+    }
+
+    /// A 4 x 4 x 2 block, its y edges 0.6 long, under [`ridge`]: the top
+    /// quads chamfer the ridge the way a polycube face chamfers a gear
+    /// tooth's tip, the ridge about one local edge length from both columns.
+    fn ridged_block() -> (HexMesh, Surface) {
+        block_under(ridge, 1.5, 2.4)
+    }
+
+    #[test]
+    fn a_crease_across_the_middle_of_a_column_is_found_by_the_wide_tube() {
+        let (mut hex, surface) = ridged_block();
+        let ridge_chain = [Vec3::new(1.5, 0.0, 3.0), Vec3::new(1.5, 2.4, 3.0)];
+        let graph = BoundaryGraph::new(&hex);
+        let mut boundary: Vec<usize> = graph.length.keys().copied().collect();
+        boundary.sort_unstable();
+        let longest = graph.length.values().fold(0.0f64, |a, &b| a.max(b));
+        let along = |width| path_along(&hex, &graph, &boundary, longest, &ridge_chain, width);
+        assert!(along(TUBE).is_none(), "the narrow tube holds no path");
+        assert!(along(WIDE_TUBE).is_some(), "the wide one does");
+
+        let on_ridge = |hex: &HexMesh| {
+            hex.positions
+                .iter()
+                .filter(|p| (p.x - 1.5).abs() < 1e-12 && (p.z - 3.0).abs() < 1e-12)
+                .count()
+        };
+        assert_eq!(on_ridge(&hex), 0, "the ridge is cut across at first");
+        let before = min_sj(&hex);
+        let s = snap_to_creases(&mut hex, &surface);
+        assert_eq!(s.snapped, 1, "{s:?}");
+        assert_eq!(
+            on_ridge(&hex),
+            5,
+            "one column of five onto the ridge: {s:?}"
+        );
+        assert!(
+            min_sj(&hex) >= before.min(SNAP_FLOOR),
+            "{} from {before}",
+            min_sj(&hex)
+        );
+        let query = SurfaceQuery::new(&surface);
+        let all: Vec<usize> = (0..graph.quads.len()).collect();
+        let (largest, _) = local_distance(&hex, &graph.quads, &all, &ridge_chain, &query);
         assert!(largest < 1e-9, "{largest}");
     }
 
