@@ -15,7 +15,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use polycube_mesh::io::{Cells, MeshOutput, write_medit};
-use polycube_pipeline::{PipelineState, StageKind};
+use polycube_pipeline::{Params, PipelineState, StageKind};
 use serde_json::Value;
 
 /// The small models of MODELS.md and the CAD parts, one test each.
@@ -138,7 +138,28 @@ fn check_file(bytes: &[u8]) -> FileCheck {
     }
 }
 
+/// `hex` written as Medit.
+fn medit_bytes(hex: &polycube_mesh::HexMesh) -> Vec<u8> {
+    let positions: Vec<[f64; 3]> = hex.positions.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let mut bytes = Vec::new();
+    write_medit(
+        &MeshOutput::new(&positions, Cells::Hexes(&hex.hexes)),
+        &mut bytes,
+    )
+    .expect("the hex mesh writes");
+    bytes
+}
+
 fn check_model(path: PathBuf) {
+    check_model_with(path, &|_| polycube_engine::Choice::default());
+}
+
+/// [`check_model`] with each stage's implementation and parameters from
+/// `choice`; the report, for what a test checks besides.
+fn check_model_with(
+    path: PathBuf,
+    choice: &dyn Fn(StageKind) -> polycube_engine::Choice,
+) -> Option<Value> {
     let model = path
         .file_stem()
         .and_then(|s| s.to_str())
@@ -146,7 +167,7 @@ fn check_model(path: PathBuf) {
         .to_string();
     if !path.exists() {
         eprintln!("skipping {model}: {} is missing", path.display());
-        return;
+        return None;
     }
     let start = Instant::now();
     let raw = polycube_mesh::io::read_path(&path).expect("a shared model reads");
@@ -156,7 +177,7 @@ fn check_model(path: PathBuf) {
         &registry,
         PipelineState::new(Arc::new(mesh)),
         &StageKind::ALL,
-        &|_| polycube_engine::Choice::default(),
+        choice,
         &AtomicBool::new(false),
         &|_, _| {},
     );
@@ -170,14 +191,7 @@ fn check_model(path: PathBuf) {
         .hex
         .as_ref()
         .unwrap_or_else(|| panic!("{model}: no hex mesh: {}", verdict.line()));
-    let positions: Vec<[f64; 3]> = hex.positions.iter().map(|p| [p.x, p.y, p.z]).collect();
-    let mut bytes = Vec::new();
-    write_medit(
-        &MeshOutput::new(&positions, Cells::Hexes(&hex.hexes)),
-        &mut bytes,
-    )
-    .expect("the hex mesh writes");
-    let file = check_file(&bytes);
+    let file = check_file(&medit_bytes(hex));
     let written = &report["hex"];
     println!(
         "{model:<15} labels {:<18} patches {:>3} (stage I) {:>3} (stage II) | hexes {:>6} min SJ {:.3} volume {:.4} hausdorff {:.4} | refinements {} | {:.1} s | {}",
@@ -242,6 +256,7 @@ fn check_model(path: PathBuf) {
         file.boundary_quads,
         "{model}: the tagged boundary is the file's boundary"
     );
+    Some(report)
 }
 
 macro_rules! model_tests {
@@ -263,6 +278,33 @@ model_tests!("";
 mod cad {
     use super::*;
     model_tests!("cad"; block, flange, gear, mug, pipe_tee, ribbed_bracket);
+}
+
+/// At robustPolycube's 616 hexes the torus's boundary quads are chords of
+/// its tube that cut 2.8% of its volume away: the chord balance of
+/// `improve_hex` brings it back, without any refinement.
+#[test]
+fn a_coarse_torus_keeps_its_volume() {
+    let choice = |kind: StageKind| polycube_engine::Choice {
+        params: match kind {
+            StageKind::Quantize => Params([("hexes".to_string(), "616".to_string())].into()),
+            _ => Params::default(),
+        },
+        ..Default::default()
+    };
+    let Some(report) = check_model_with(models_dir().join("torus.mesh"), &choice) else {
+        return;
+    };
+    let balance = &report["improve_hex"]["chord_balance"];
+    let [before, after] = [0, 1].map(|i| balance["volume_ratio"][i].as_f64().unwrap());
+    assert!(before < 0.98, "the chords cut the volume: {balance}");
+    assert!((after - 1.0).abs() < 0.005, "balanced: {balance}");
+    assert_eq!(
+        report["verdict"]["refinements"].as_u64(),
+        Some(0),
+        "{}",
+        report["verdict"]
+    );
 }
 
 #[test]

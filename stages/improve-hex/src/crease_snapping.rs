@@ -20,7 +20,8 @@
 //! the chain's corner. The snap of a chain is kept only if it brings the
 //! boundary nearer the input there: the largest distance between the quads
 //! around the chain and the input (both ways) must not grow (must shrink by
-//! [`WIDE_GAIN`] for a path of the wide tube) and their sum must shrink.
+//! [`WIDE_GAIN`] for a path of the wide tube, whose ends stay) and their sum
+//! must shrink.
 //! Otherwise the chain is left cut across, as before.
 
 use std::cmp::Reverse;
@@ -287,7 +288,14 @@ pub fn snap_to_creases(hex: &mut HexMesh, surface: &Surface) -> CreaseSnapping {
             report.followed += 1;
             continue;
         }
-        let targets = snapped_positions(hex, &graph, &query, &on_crease, &moved, chain, &path);
+        let mut targets = snapped_positions(hex, &graph, &query, &on_crease, &moved, chain, &path);
+        // The ends of a wide path are an edge length from the chain's
+        // corners, and sliding them there along the other creases chamfers
+        // those (nut at 57K tets: 1.03% -> 1.19%): they stay.
+        if width > TUBE {
+            let ends = [path[0], path[path.len() - 1]];
+            targets.retain(|(v, _)| !ends.contains(v));
+        }
         let mut nearby: Vec<usize> = tube
             .keys()
             .flat_map(|v| graph.quads_at_vertex[v].iter().copied())
@@ -585,23 +593,32 @@ mod tests {
                 .count()
         };
         assert_eq!(on_ridge(&hex), 0, "the ridge is cut across at first");
-        let before = min_sj(&hex);
+        let query = SurfaceQuery::new(&surface);
+        let all: Vec<usize> = (0..graph.quads.len()).collect();
+        let largest =
+            |hex: &HexMesh| local_distance(hex, &graph.quads, &all, &ridge_chain, &query).0;
+        let (before, cut) = (min_sj(&hex), largest(&hex));
+        let ends = hex.positions.clone();
         let s = snap_to_creases(&mut hex, &surface);
         assert_eq!(s.snapped, 1, "{s:?}");
-        assert_eq!(
-            on_ridge(&hex),
-            5,
-            "one column of five onto the ridge: {s:?}"
-        );
+        // The inner three of the column's five; its ends, on the gables'
+        // creases an edge length from the ridge's corners, stay.
+        assert_eq!(on_ridge(&hex), 3, "{s:?}");
+        for (p, q) in ends.iter().zip(&hex.positions) {
+            if p.x == 1.0 && p.z == 2.5 && (p.y == 0.0 || p.y == 2.4) {
+                assert_eq!(p, q, "an end of the path moved");
+            }
+        }
         assert!(
             min_sj(&hex) >= before.min(SNAP_FLOOR),
             "{} from {before}",
             min_sj(&hex)
         );
-        let query = SurfaceQuery::new(&surface);
-        let all: Vec<usize> = (0..graph.quads.len()).collect();
-        let (largest, _) = local_distance(&hex, &graph.quads, &all, &ridge_chain, &query);
-        assert!(largest < 1e-9, "{largest}");
+        assert!(
+            largest(&hex) <= WIDE_GAIN * cut,
+            "{} from {cut}",
+            largest(&hex)
+        );
     }
 
     #[test]

@@ -17,6 +17,7 @@
 //! measured again) and the final mesh's full `hex` section; the pipeline
 //! keeps the extracted mesh as `raw_hex`.
 
+pub mod chord_balance;
 pub mod crease_snapping;
 pub mod frame_energy;
 pub mod local_padding;
@@ -30,6 +31,7 @@ mod test_meshes;
 mod tests;
 pub mod worst_hex;
 
+pub use chord_balance::{ChordBalance, balance_chords};
 pub use crease_snapping::{CreaseSnapping, snap_to_creases};
 pub use local_padding::quads_to_pad;
 pub use padding::{DEFAULT_DEPTH, Padding, pad, pad_quads};

@@ -22,6 +22,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use polycube_hexex::quality_report::hex_volume;
 use polycube_hexex::{
     QualityReport, Summary, bounding_box_diagonal, hex_boundary, hex_quality, hex_section,
     histogram_json, quality_report, relative_hausdorff,
@@ -34,15 +35,16 @@ use polycube_pipeline::{
 };
 use serde_json::{Value, json};
 
+use crate::chord_balance::{ChordBalance, balance_chords};
 use crate::crease_snapping::{CreaseSnapping, snap_to_creases};
 use crate::local_padding::quads_to_pad;
 use crate::padding::{DEFAULT_DEPTH, pad, pad_quads};
 use crate::smoothing::{RELEASE_BELOW, SmoothOptions, Smoothing, release_flat, smooth};
-use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface};
+use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
 use crate::worst_hex::{Ascent, AscentOptions, raise_minimum};
 
 /// The parameters `improve_hex` reads.
-pub const PARAMETERS: [ParamSpec; 10] = [
+pub const PARAMETERS: [ParamSpec; 11] = [
     ParamSpec::new(
         "enabled",
         ParamType::Bool,
@@ -103,6 +105,12 @@ pub const PARAMETERS: [ParamSpec; 10] = [
         "35",
         "dihedral angle (degrees) above which a boundary edge is a feature",
     ),
+    ParamSpec::new(
+        "volume_slack",
+        ParamType::Float,
+        "0.01",
+        "volume error (a fraction) above which boundary vertices leave a curved surface to balance their chords; 1: never",
+    ),
 ];
 
 /// When to add the boundary layer.
@@ -136,6 +144,9 @@ pub struct ImproveOptions {
     pub smoothing: SmoothOptions,
     /// The worst-hex ascent after smoothing ([`raise_minimum`]; 0 rounds: none).
     pub ascent: AscentOptions,
+    /// The volume error (a fraction of the input's) above which the
+    /// boundary's chords are balanced ([`balance_chords`]); 1: never.
+    pub volume_slack: f64,
 }
 
 impl Default for ImproveOptions {
@@ -148,6 +159,7 @@ impl Default for ImproveOptions {
             feature_angle_deg: DEFAULT_FEATURE_ANGLE,
             smoothing: SmoothOptions::default(),
             ascent: AscentOptions::default(),
+            volume_slack: DEFAULT_VOLUME_SLACK,
         }
     }
 }
@@ -183,6 +195,7 @@ impl ImproveOptions {
                 below: params.f64("raise_below", d.ascent.below)?,
                 ..d.ascent
             },
+            volume_slack: params.f64("volume_slack", d.volume_slack)?,
         };
         if !(o.depth > 0.0 && o.depth < 1.0) {
             return Err(StageError::out_of_range(
@@ -203,6 +216,13 @@ impl ImproveOptions {
                 "raise_below",
                 o.ascent.below,
                 "must lie in (0, 1]",
+            ));
+        }
+        if !(o.volume_slack >= 0.0 && o.volume_slack <= 1.0) {
+            return Err(StageError::out_of_range(
+                "volume_slack",
+                o.volume_slack,
+                "must lie in [0, 1]",
             ));
         }
         if !(o.feature_angle_deg >= 0.0 && o.feature_angle_deg <= 180.0) {
@@ -596,6 +616,45 @@ fn release_and_raise(
     Ok(release)
 }
 
+/// The volume error of the written mesh below which its boundary vertices
+/// stay on the input surface: half the verdict's tolerance.
+pub const DEFAULT_VOLUME_SLACK: f64 = 0.01;
+
+/// The chords of `best` balanced ([`balance_chords`]) when its volume is
+/// off the input's by more than `options.volume_slack`; the worst hex is
+/// kept. The report's `chord_balance` section.
+fn balance_if_off(
+    best: &mut Candidate,
+    input: &polycube_mesh::TetMesh,
+    surface: &Surface,
+    diagonal: f64,
+    options: &ImproveOptions,
+) -> Value {
+    let volume = |hex: &HexMesh| {
+        (0..hex.hexes.len())
+            .map(|h| hex_volume(&hex.hexes[h].map(|v| hex.positions[v])))
+            .sum::<f64>()
+            / input.volume()
+    };
+    let before = volume(&best.hex);
+    let applied = (before - 1.0).abs() > options.volume_slack;
+    let mut b = ChordBalance::default();
+    let mut after = before;
+    if applied {
+        b = balance_chords(&mut best.hex, &SurfaceQuery::new(surface), best.min);
+        after = volume(&best.hex);
+        best.min = min_scaled_jacobian(&best.hex);
+        best.mean = mean_scaled_jacobian(&best.hex);
+    }
+    json!({
+        "applied": applied,
+        "moved_vertices": b.moved_vertices,
+        "held_vertices": b.held_vertices,
+        "max_offset_rel": finite(b.max_offset / diagonal),
+        "volume_ratio": [finite(before), finite(after)],
+    })
+}
+
 /// What [`improve`] made: the final mesh and its two report sections.
 #[derive(Debug, Clone)]
 pub struct Improved {
@@ -672,6 +731,7 @@ pub fn improve(
         }
     }
     let release = release_and_raise(&mut best, input, &surface, diagonal, options, cancelled)?;
+    let chord_balance = balance_if_off(&mut best, input, &surface, diagonal, options);
     let t_improve = start.elapsed().as_secs_f64();
     cancelled()?;
 
@@ -691,6 +751,7 @@ pub fn improve(
         "smoothing": best.smoothing,
         "worst_hex_ascent": best.ascent,
         "release": release,
+        "chord_balance": chord_balance,
         "parameters": {
             "pad": match options.pad {
                 PadMode::Never => "false",
@@ -705,6 +766,7 @@ pub fn improve(
             "floor": options.smoothing.floor,
             "target": options.smoothing.target,
             "feature_angle": options.feature_angle_deg,
+            "volume_slack": options.volume_slack,
         },
         "histogram": histogram_json(&final_quality.quality),
         "time_s": {"crease_snapping": t_snapping, "padding_and_smoothing": t_improve, "quality_report": t_report},
