@@ -287,7 +287,7 @@ mod cad {
 fn a_coarse_torus_keeps_its_volume() {
     let choice = |kind: StageKind| polycube_engine::Choice {
         params: match kind {
-            StageKind::Quantize => Params([("hexes".to_string(), "616".to_string())].into()),
+            StageKind::Quantize => Params::from_pairs([("hexes", "616")]),
             _ => Params::default(),
         },
         ..Default::default()

@@ -318,9 +318,12 @@ fn the_nuts_edges_inside_polycube_faces_get_hex_edges_snapped_onto_them() {
     let Some((mesh, state)) = extracted("nut") else {
         return;
     };
-    let off = Params::from_pairs([("snap_creases", "false")]);
+    // Without the chord balance, which the unsnapped mesh's chamfered
+    // volume would call for: this measures the snap alone.
+    let on = Params::from_pairs([("volume_slack", "1")]);
+    let off = Params::from_pairs([("snap_creases", "false"), ("volume_slack", "1")]);
     let unsnapped = run(StageKind::ImproveHex, &state, &off).unwrap();
-    let snapped = run(StageKind::ImproveHex, &state, &Params::default()).unwrap();
+    let snapped = run(StageKind::ImproveHex, &state, &on).unwrap();
     let snapping = &snapped.report["improve_hex"]["crease_snapping"];
     assert!(snapping["snapped"].as_u64().unwrap() > 0, "{snapping}");
     assert!(
