@@ -10,7 +10,8 @@
 //! by side; the mesh with the whole layer is added when there is no local
 //! one, or when neither reaches both targets (a worst hex at the smoothing
 //! target and a mean of [`GOOD_MEAN`]). They are ranked by the targets they
-//! reach, then by their worst hex, and the first is kept (the first of a tie
+//! reach, then by the figure of the first target they miss (with both
+//! reached: the worst hex), and the first is kept (the first of a tie
 //! in the order unpadded, local, whole; rocker: the local layer, 0.36 / mean
 //! 0.93, beats the whole one, 0.40 / 0.90, whose wedges cost the mean);
 //! `pad = always` forces the whole layer, `pad = false` never adds one.
@@ -293,14 +294,16 @@ const BOTH_TARGETS: u8 = 2;
 
 /// What candidates are compared by, the larger the better: the targets
 /// reached (none; the worst hex at `target`; that and a mean of
-/// [`GOOD_MEAN`]), then the worst hex.
+/// [`GOOD_MEAN`]), then the figure of the first target they miss (the worst
+/// hex, or with the worst hex at the target the mean), and with both
+/// reached the worst hex.
 fn choice_key(min: f64, mean: f64, target: f64) -> (u8, f64) {
     let reached = match (min >= target, mean >= GOOD_MEAN) {
         (false, _) => 0,
         (true, false) => 1,
         (true, true) => BOTH_TARGETS,
     };
-    (reached, min)
+    (reached, if reached == 1 { mean } else { min })
 }
 
 fn mean_scaled_jacobian(hex: &HexMesh) -> f64 {
@@ -849,11 +852,15 @@ mod choice_tests {
     use super::choice_key;
 
     #[test]
-    fn targets_reached_first_then_the_worst_hex() {
+    fn targets_reached_first_then_the_first_missed_then_the_worst_hex() {
         // Rocker: the local layer reaches both targets, the whole one only the first.
         assert!(choice_key(0.358, 0.933, 0.3) > choice_key(0.401, 0.897, 0.3));
         // Hollow box: all reach both; the best worst hex wins over a better mean.
         assert!(choice_key(0.696, 0.976, 0.3) > choice_key(0.606, 0.986, 0.3));
+        // Rocker at 1329 hexes: the local layer, 0.321 / 0.910, and the
+        // whole one, 0.352 / 0.864, reach the worst hex's target only; the
+        // mean, the target they miss, decides.
+        assert!(choice_key(0.321, 0.910, 0.3) > choice_key(0.352, 0.864, 0.3));
         // Below the target only the worst hex counts.
         assert!(choice_key(0.2, 0.90, 0.3) > choice_key(0.1, 0.99, 0.3));
         assert!(choice_key(0.31, 0.5, 0.3) > choice_key(0.29, 0.99, 0.3));
