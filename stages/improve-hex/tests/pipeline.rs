@@ -283,7 +283,8 @@ fn the_hollow_box_is_padded_around_its_void_only() {
 
 /// The coarse rocker (robustPolycube's 1329 hexes): neither the unpadded nor
 /// the local candidate reaches both targets, so the whole layer is tried
-/// too, and its better worst hex wins.
+/// too. Its worst hex is better, but the local one's reaches the target
+/// too, so the mean, the target both miss, decides: the local layer's wins.
 #[test]
 fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
     let Some((_, state)) = extracted_with("rocker", &Params::from_pairs([("hexes", "1329")]))
@@ -298,13 +299,16 @@ fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
             && f(&tried[format!("{name}_mean_scaled_jacobian")]) >= GOOD_MEAN;
         assert!(!reached, "{name}: {tried}");
     }
-    let whole = f(&tried["padded_min_scaled_jacobian"]);
-    assert!(
-        whole > f(&tried["locally_padded_min_scaled_jacobian"]),
-        "{tried}"
-    );
-    assert_eq!(section["padding"]["local"], false);
-    assert_eq!(f(&section["final"]["min_scaled_jacobian"]), whole);
+    let [whole, local] = ["padded", "locally_padded"].map(|name| {
+        let min = f(&tried[format!("{name}_min_scaled_jacobian")]);
+        (min, f(&tried[format!("{name}_mean_scaled_jacobian")]))
+    });
+    assert!(whole.0 > local.0 && local.0 >= 0.3, "{tried}");
+    assert!(local.1 > whole.1 && local.1 < GOOD_MEAN, "{tried}");
+    assert_eq!(section["padding"]["local"], true);
+    // The report sums the mean again in its own order.
+    let kept = f(&section["final"]["mean_scaled_jacobian"]);
+    assert!((kept - local.1).abs() < 1e-12, "{kept} against {}", local.1);
 }
 
 /// The nut: its hexagon maps to the polycube's square, so two of its
