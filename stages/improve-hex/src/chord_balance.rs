@@ -25,7 +25,7 @@ use polycube_hexex::hex_boundary;
 use polycube_mesh::quality::hex_scaled_jacobian;
 use polycube_mesh::{HexMesh, Vec3};
 
-use crate::smoothing::ON_CREASE;
+use crate::smoothing::{Adjacency, ON_CREASE};
 use crate::surface::SurfaceQuery;
 
 /// What [`balance_chords`] did.
@@ -55,24 +55,7 @@ fn bilinear(q: &[Vec3; 4], u: f64, w: f64) -> Vec3 {
 /// `query` (negative where the quads bulge out), where no hex around drops
 /// below the smaller of its scaled Jacobian and `floor`.
 pub fn balance_chords(hex: &mut HexMesh, query: &SurfaceQuery, floor: f64) -> ChordBalance {
-    let quads = hex_boundary(hex).quads;
-    let mut quads_of_hex: Vec<(usize, [usize; 4])> = Vec::with_capacity(quads.len());
-    let mut hexes_at: Vec<Vec<usize>> = vec![Vec::new(); hex.positions.len()];
-    for (h, cell) in hex.hexes.iter().enumerate() {
-        for &v in cell {
-            hexes_at[v].push(h);
-        }
-    }
-    // The hex of each boundary quad: the one holding all four of its vertices.
-    for q in &quads {
-        let h = hexes_at[q[0]]
-            .iter()
-            .copied()
-            .find(|&h| q.iter().all(|v| hex.hexes[h].contains(v)));
-        if let Some(h) = h {
-            quads_of_hex.push((h, *q));
-        }
-    }
+    let adjacency = Adjacency::new(hex);
     // Per vertex: the sum of area times mean depth, of area, and of the
     // area-weighted outward normals of its quads.
     let n = hex.positions.len();
@@ -80,13 +63,10 @@ pub fn balance_chords(hex: &mut HexMesh, query: &SurfaceQuery, floor: f64) -> Ch
     let mut area = vec![0.0; n];
     let mut normal = vec![Vec3::zeros(); n];
     let mut hint = 0;
-    for &(h, q) in &quads_of_hex {
+    // The boundary quads are oriented outward, so is their normal.
+    for q in hex_boundary(hex).quads {
         let p = q.map(|v| hex.positions[v]);
-        let centre: Vec3 = hex.hexes[h].iter().map(|&v| hex.positions[v]).sum::<Vec3>() / 8.0;
-        let mut nq = (p[2] - p[0]).cross(&(p[3] - p[1])) * 0.5;
-        if nq.dot(&(bilinear(&p, 0.5, 0.5) - centre)) < 0.0 {
-            nq = -nq;
-        }
+        let nq = (p[2] - p[0]).cross(&(p[3] - p[1])) * 0.5;
         let a = nq.norm();
         if a <= 0.0 {
             continue;
@@ -124,7 +104,7 @@ pub fn balance_chords(hex: &mut HexMesh, query: &SurfaceQuery, floor: f64) -> Ch
             continue;
         }
         let y = x + direction * offset;
-        let keeps_floor = hexes_at[v].iter().all(|&h| {
+        let keeps_floor = adjacency.of(v).iter().all(|&(h, _)| {
             let cell = hex.hexes[h];
             let before = hex_scaled_jacobian(&cell.map(|u| hex.positions[u]));
             let after =

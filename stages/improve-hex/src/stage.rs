@@ -640,7 +640,8 @@ fn balance_if_off(
             / input.volume()
     };
     let before = volume(&best.hex);
-    let applied = (before - 1.0).abs() > options.volume_slack;
+    // A slack of 1 turns the balance off, however far off the volume is.
+    let applied = options.volume_slack < 1.0 && (before - 1.0).abs() > options.volume_slack;
     let mut b = ChordBalance::default();
     let mut after = before;
     if applied {
