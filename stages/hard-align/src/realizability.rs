@@ -24,7 +24,7 @@
 use std::time::Instant;
 
 use polycube_pipeline::{Axis, PipelineState, StageError, StageKind};
-use polycube_repair::foldover_free::UntangleOptions;
+use polycube_repair::foldover_free::{Extension, UntangleOptions};
 
 use crate::stage::{HardAlignOptions, HardAlignResult, Stage2Input, align, stage2_input};
 
@@ -32,11 +32,22 @@ use crate::stage::{HardAlignOptions, HardAlignResult, Stage2Input, align, stage2
 /// far off is no polycube map, and the trial would take long to say so.
 pub const TRIAL_LIMIT_FRACTION: f64 = 0.02;
 
-/// L-BFGS iterations one trial runs at most. Trials that end injective on
-/// the shared and CAD models (small and 50K) take 20-60; those that do not
-/// stall after 300-1200, at 7-40 ms an iteration. Five times the most a
-/// success took keeps a failure's cost to a few seconds.
+/// L-BFGS iterations one trial runs, unless it is near injective then
+/// ([`TRIAL_EXTENSION_FRACTION`]). Trials that end injective on the shared
+/// and CAD models (small and 50K) take 20-60, rocker-50k's 358; those that
+/// do not stall after 300-1200, at 7-40 ms an iteration. Five times what
+/// most successes take keeps a failure's cost to a few seconds.
 pub const TRIAL_ITERATIONS: usize = 300;
+
+/// A trial that, at [`TRIAL_ITERATIONS`], has at most this fraction of its
+/// inverted tets left goes on for as many iterations again, the patience
+/// still ending it if it stalls. Measured at 300 iterations: rocker-50k
+/// has 2 of 103 left and ends injective at 358, so its labels are
+/// realizable and no fallback is built; mug-50k has 2 of 153 left and
+/// stalls at 356 (the fallback is built as before); the other trials that
+/// end unrealizable (block, pipe_tee, block-50k, flange-50k) still have
+/// 21-42% of theirs and stop at 300 as before.
+pub const TRIAL_EXTENSION_FRACTION: f64 = 0.05;
 
 /// Values of eps in a row without fewer inverted tets after which a trial
 /// gives up: a realizable labelling loses inverted tets steadily (the
@@ -166,9 +177,13 @@ pub fn trial_repair(
     trial.map = Some(result.map.clone());
     trial.map_stage = Some(StageKind::HardAlign);
     let options = UntangleOptions {
-        max_iterations: TRIAL_ITERATIONS,
+        max_iterations: 2 * TRIAL_ITERATIONS,
         stop_when_injective: true,
         patience: TRIAL_PATIENCE,
+        extension: Some(Extension {
+            after: TRIAL_ITERATIONS,
+            fraction: TRIAL_EXTENSION_FRACTION,
+        }),
         ..UntangleOptions::default()
     };
     let outcome = match polycube_repair::repair(&trial, &options, cancelled, &|_| {}) {

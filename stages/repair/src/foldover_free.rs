@@ -456,6 +456,22 @@ pub struct UntangleOptions {
     /// lowered the number of inverted tets: tets the constraints lock
     /// inverted (an infeasible labelling) would otherwise run to the cap.
     pub patience: usize,
+    /// A first cap that only a run near injectivity goes past, up to
+    /// `max_iterations` (`None`: `max_iterations` is the only cap).
+    pub extension: Option<Extension>,
+}
+
+/// When a run goes on past a first cap: [`UntangleOptions::extension`].
+/// The cap is checked after each value of eps, so a run that stops there
+/// ends with the first value of eps that reaches it, its minimization not
+/// cut short.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extension {
+    /// The first cap, in L-BFGS iterations.
+    pub after: usize,
+    /// The run goes on when, at the first cap, at most this fraction of
+    /// the tets inverted at its start are still inverted.
+    pub fraction: f64,
 }
 
 impl Default for UntangleOptions {
@@ -469,6 +485,7 @@ impl Default for UntangleOptions {
             stop_when_injective: false,
             reference: Reference::Input,
             patience: 50,
+            extension: None,
         }
     }
 }
@@ -532,6 +549,26 @@ pub struct UntangleResult {
     pub stop: StopReason,
 }
 
+/// The cap a run starts with: the extension's first one, if any.
+fn first_cap(options: &UntangleOptions) -> usize {
+    (options.extension).map_or(options.max_iterations, |e| {
+        e.after.min(options.max_iterations)
+    })
+}
+
+/// The cap after `cap` for a run that reached it with `inverted` of the
+/// `at_start` tets it began with inverted: `max_iterations` from the first
+/// cap when the extension lets it go on, else `None` (it stops).
+fn next_cap(
+    options: &UntangleOptions,
+    cap: usize,
+    inverted: usize,
+    at_start: usize,
+) -> Option<usize> {
+    let near = (options.extension).is_some_and(|e| inverted as f64 <= e.fraction * at_start as f64);
+    (cap < options.max_iterations && near).then_some(options.max_iterations)
+}
+
 /// Minimizes the foldover-free energy over the free coordinates of
 /// `reduced`, starting from `x` (e.g. [`ReducedMap::initial`]). `cancel`
 /// runs every iteration, `progress` after every value of eps.
@@ -571,7 +608,14 @@ pub fn untangle(
         first_step: 0.1 * energy.length_scale(),
     };
     let (mut fewest_inverted, mut since_fewer) = (inverted, 0usize);
-    while status.iterations < options.max_iterations {
+    let mut cap = first_cap(options);
+    loop {
+        if status.iterations >= cap {
+            let Some(next) = next_cap(options, cap, status.inverted, before.inverted) else {
+                break;
+            };
+            cap = next;
+        }
         if options.stop_when_injective && status.inverted == 0 {
             stop = StopReason::Injective;
             break;

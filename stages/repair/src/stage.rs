@@ -13,7 +13,8 @@ use polycube_pipeline::{
 
 use crate::boundary_orientation::{FacetElements, folded_boundary_facets};
 use crate::foldover_free::{
-    FoldoverFreeEnergy, Reference, UntangleOptions, UntangleResult, UntangleStatus, untangle,
+    Extension, FoldoverFreeEnergy, Reference, UntangleOptions, UntangleResult, UntangleStatus,
+    untangle,
 };
 use crate::forced_degeneracy::forced_degeneracy;
 use crate::reduced_map::ReducedMap;
@@ -157,6 +158,7 @@ pub fn options_from_params(params: &Params) -> Result<UntangleOptions, StageErro
         stop_when_injective: params.bool("stop_when_injective", defaults.stop_when_injective)?,
         reference,
         patience: params.usize("patience", defaults.patience)?.max(1),
+        extension: None,
     })
 }
 
@@ -238,6 +240,10 @@ pub fn repair(
         energy.restore(&positive);
         let rest = UntangleOptions {
             max_iterations: options.max_iterations - result.after.iterations,
+            extension: options.extension.map(|e| Extension {
+                after: e.after.saturating_sub(result.after.iterations),
+                ..e
+            }),
             ..options.clone()
         };
         let second = untangle(&reduced, &energy, result.x.clone(), &rest, cancel, progress)?;

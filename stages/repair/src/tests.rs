@@ -577,3 +577,64 @@ fn the_boundary_facet_energy_gradient_matches_finite_differences() {
         );
     }
 }
+
+#[test]
+fn a_run_goes_past_its_first_cap_only_when_near_injective() {
+    use crate::foldover_free::{Extension, StopReason, UntangleOptions};
+    let Some((mesh, cut)) = model("cube.mesh") else {
+        return;
+    };
+    let mut state = scaled_identity_state(mesh, cut, 4.0);
+    perturb_interior(&mut state, 1.0, 0.35, 7);
+    let run = |options: &UntangleOptions| {
+        let trace = std::cell::RefCell::new(Vec::new());
+        let record = |s: &crate::foldover_free::UntangleStatus| {
+            trace.borrow_mut().push((s.iterations, s.inverted));
+        };
+        let out = crate::stage::repair(&state, options, &|| Ok(()), &record).expect("repair runs");
+        (out, trace.into_inner())
+    };
+    // Two iterations per value of eps, so that tets stay inverted over
+    // several values: caps to choose from.
+    let until_injective = UntangleOptions {
+        stop_when_injective: true,
+        inner_iterations: 2,
+        ..UntangleOptions::default()
+    };
+    let (whole, trace) = run(&until_injective);
+    let needed = whole.result.after.iterations;
+    assert_eq!(whole.result.stop, StopReason::Injective);
+    // The first cap where one value of eps ends with tets still inverted,
+    // the last such before the end.
+    let &(after, _) = trace
+        .iter()
+        .rev()
+        .find(|&&(_, inverted)| inverted > 0)
+        .expect("tets inverted after the first value of eps");
+    assert!(after >= 4 && after < needed, "{after} of {needed}");
+    // A cap at the end of a value of eps: there the run stops exactly as a
+    // plain cap would stop it when too many tets are left, and goes on to
+    // the whole run's end when few enough are.
+    let (plain, _) = run(&UntangleOptions {
+        max_iterations: after,
+        ..until_injective.clone()
+    });
+    let left = plain.result.after.inverted;
+    let before = plain.result.before.inverted;
+    assert!(left > 0 && left < before, "{left} of {before} left");
+    let with_fraction = |fraction: f64| {
+        run(&UntangleOptions {
+            extension: Some(Extension { after, fraction }),
+            ..until_injective.clone()
+        })
+        .0
+    };
+    let too_many = with_fraction(0.99 * left as f64 / before as f64);
+    assert_eq!(too_many.result.stop, StopReason::IterationCap);
+    assert_eq!(too_many.result.after.iterations, after);
+    assert_eq!(too_many.map, plain.map);
+    let near = with_fraction(left as f64 / before as f64);
+    assert_eq!(near.result.stop, StopReason::Injective);
+    assert_eq!(near.result.after.iterations, needed);
+    assert_eq!(near.map, whole.map);
+}
