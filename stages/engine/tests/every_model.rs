@@ -223,6 +223,15 @@ fn check_model_with(
         file.bad_edges
     );
     assert!(file.boundary_quads > 0);
+    // No edge collapsed (the worst-hex ascent once slid crease vertices
+    // onto their neighbours: flange's shortest edge was 0.0007 of the mean;
+    // on the shared and cad models it is now 0.19 of it and more).
+    let edges = &written["edge_length"];
+    let shortest = edges["min"].as_f64().unwrap_or(0.0) / edges["mean"].as_f64().unwrap_or(1.0);
+    assert!(
+        shortest >= 0.1,
+        "{model}: the shortest edge is {shortest:.4} of the mean"
+    );
     // `hex` describes the mesh as written, `extraction` the one extracted.
     assert_eq!(
         report["hex"]["hexes"].as_u64(),

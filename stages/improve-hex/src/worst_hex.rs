@@ -24,11 +24,13 @@
 //! cutting the crease a little where that raises the worst hex. No boundary
 //! vertex slides further than
 //! [`BOUNDARY_REACH`] edge lengths, so the boundary cannot drift over a
-//! rounded edge gentler than the feature angle.
+//! rounded edge gentler than the feature angle. And no move leaves an edge
+//! at the vertex shorter than [`SHORTEST_EDGE`] local edge lengths: the
+//! scaled Jacobian cannot see an edge collapse.
 
 use polycube_hexex::hex_boundary;
 use polycube_mesh::quality::{
-    hex_scaled_jacobian, scaled_jacobian_away_from, scaled_jacobian_moving,
+    HEX_CORNER_NEIGHBORS, hex_scaled_jacobian, scaled_jacobian_away_from, scaled_jacobian_moving,
 };
 use polycube_mesh::{HexMesh, Vec3};
 use polycube_pipeline::StageError;
@@ -45,6 +47,14 @@ pub const RAISE_BELOW: f64 = 0.6;
 
 /// Default number of rounds over the vertices of the hexes below the threshold.
 pub const DEFAULT_ROUNDS: usize = 30;
+
+/// Shortest edge, in the vertex's local edge lengths before the ascent,
+/// that a move may leave at the vertex (an edge already shorter may not get
+/// shorter). The scaled Jacobian sees only the directions of a corner's
+/// edges, so a crease vertex sliding along the crease onto its neighbour
+/// raised the worst hex while the edge between them collapsed: flange's
+/// shortest edge was 0.0007 of the mean, nut's at 332 hexes 0.0003.
+pub const SHORTEST_EDGE: f64 = 0.25;
 
 /// Options of [`raise_minimum`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -194,6 +204,9 @@ pub fn raise_minimum(
         &mut hints,
     );
     let start = hex.positions.clone();
+    let start_length: Vec<f64> = (0..hex.positions.len())
+        .map(|v| local_length(hex, adjacency.of(v), v))
+        .collect();
     let mut best = (min0, below0);
     let mut stalled = 0;
     let mut crease_moved = vec![false; hex.positions.len()];
@@ -221,15 +234,11 @@ pub fn raise_minimum(
                 hex,
                 around,
                 query: query.as_ref(),
+                shortest: SHORTEST_EDGE * start_length[v],
                 freedom: f,
                 below,
                 start: start[v],
-                away: around
-                    .iter()
-                    .map(|&(h, k)| {
-                        scaled_jacobian_away_from(&corners(hex, h, k, &hex.positions[v]), k)
-                    })
-                    .collect(),
+                away: frames_away(hex, around, &hex.positions[v]),
             };
             if let Some((y, new_sj)) = mover.best_move(v, &sj, &mut hints) {
                 for (&(hh, _), s) in around.iter().zip(new_sj) {
@@ -262,6 +271,14 @@ pub fn raise_minimum(
     out.below[1] = below1;
     out.crease_vertices = crease_moved.iter().filter(|&&m| m).count();
     Ok(out)
+}
+
+/// Per hex of `around`, the scaled Jacobian of the frames its vertex at `x`
+/// does not move ([`scaled_jacobian_away_from`]).
+fn frames_away(hex: &HexMesh, around: &[(usize, usize)], x: &Vec3) -> Vec<f64> {
+    (around.iter())
+        .map(|&(h, k)| scaled_jacobian_away_from(&corners(hex, h, k, x), k))
+        .collect()
 }
 
 /// The vertices of the hexes below `below`, the one with the worst hex
@@ -460,6 +477,9 @@ struct Mover<'a, 'q> {
     hex: &'a HexMesh,
     around: &'a [(usize, usize)],
     query: Option<&'a SurfaceQuery<'q>>,
+    /// No edge at the vertex may end shorter than this unless it already
+    /// is, and then it may not get shorter ([`SHORTEST_EDGE`]).
+    shortest: f64,
     freedom: Freedom,
     below: f64,
     /// Where the vertex was before the ascent.
@@ -482,6 +502,18 @@ impl Mover<'_, '_> {
 
     fn soft_min(&self, x: &Vec3) -> f64 {
         soft_min(&self.jacobians(x))
+    }
+
+    /// Whether every edge at the vertex, moved from `x` to `y`, is at
+    /// least [`Mover::shortest`] long or no shorter than it was.
+    fn edges_kept(&self, x: &Vec3, y: &Vec3) -> bool {
+        self.around.iter().all(|&(h, k)| {
+            HEX_CORNER_NEIGHBORS[k].iter().all(|&n| {
+                let p = self.hex.positions[self.hex.hexes[h][n]];
+                let (before, after) = ((p - x).norm(), (p - y).norm());
+                after >= self.shortest || after >= before
+            })
+        })
     }
 
     /// The projection of `y` to where the vertex may be, or `None` where
@@ -581,7 +613,7 @@ impl Mover<'_, '_> {
                 // A hex the vertex cannot change (its worst frame away from
                 // the vertex) keeps its value only to rounding.
                 let held = new_min >= old_min - ROUNDING;
-                if kept && held && soft_min(&new) > old_soft {
+                if kept && held && soft_min(&new) > old_soft && self.edges_kept(&x, &y) {
                     return Some((y, new));
                 }
             }
@@ -648,6 +680,38 @@ mod tests {
         assert_eq!(a.min_scaled_jacobian[0], before);
         assert_eq!(a.below, [8, 0]);
         assert!((hex.positions[centre] - Vec3::new(1.0, 1.0, 1.0)).norm() < 0.1);
+    }
+
+    #[test]
+    fn a_vertex_squares_its_hexes_only_as_far_as_its_edges_stay_long() {
+        // A 2 x 2 x 2 block whose middle layer is at z = 1.9 but for its
+        // centre vertex, left at z = 1: every hex is a box again, of scaled
+        // Jacobian 1, with the centre at z = 1.9, 0.1 under the top face's
+        // centre. The ascent lifts the worst hex only as far as that edge
+        // stays SHORTEST_EDGE local lengths long.
+        let mut hex = grid([2, 2, 2], 1.0);
+        let centre = 1 + 3 * (1 + 3);
+        for (u, p) in hex.positions.iter_mut().enumerate() {
+            if p.z == 1.0 && u != centre {
+                p.z = 1.9;
+            }
+        }
+        let h = local_length(&hex, Adjacency::new(&hex).of(centre), centre);
+        let before = min_sj(&hex);
+        let options = AscentOptions {
+            below: 0.99,
+            ..AscentOptions::default()
+        };
+        let a = raise_minimum(&mut hex, None, &options, &no_cancel).unwrap();
+        let y = hex.positions[centre];
+        let top = 2.0 - y.z;
+        assert!(min_sj(&hex) > before + 0.2, "{before} -> {a:?}");
+        assert!(y.z > 1.5, "{y:?}");
+        // Unguarded, the edge ends 0.0003 long with every hex at 0.99.
+        assert!(
+            top >= SHORTEST_EDGE * h - 1e-12 && top > 0.2 * h,
+            "{top} of {h}"
+        );
     }
 
     #[test]
