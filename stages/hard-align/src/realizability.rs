@@ -46,7 +46,8 @@ pub const TRIAL_ITERATIONS: usize = 300;
 /// realizable and no fallback is built; mug-50k has 2 of 153 left and
 /// stalls at 356 (the fallback is built as before); the other trials that
 /// end unrealizable (block, pipe_tee, block-50k, flange-50k) still have
-/// 21-42% of theirs and stop at 300 as before.
+/// 21-42% of theirs and stop at the first value of eps past 300 (300-301
+/// iterations), as before.
 pub const TRIAL_EXTENSION_FRACTION: f64 = 0.05;
 
 /// Values of eps in a row without fewer inverted tets after which a trial
