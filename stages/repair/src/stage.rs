@@ -13,8 +13,7 @@ use polycube_pipeline::{
 
 use crate::boundary_orientation::{FacetElements, folded_boundary_facets};
 use crate::foldover_free::{
-    Extension, FoldoverFreeEnergy, Reference, UntangleOptions, UntangleResult, UntangleStatus,
-    untangle,
+    FoldoverFreeEnergy, Reference, UntangleOptions, UntangleResult, UntangleStatus, untangle,
 };
 use crate::forced_degeneracy::forced_degeneracy;
 use crate::reduced_map::ReducedMap;
@@ -238,12 +237,10 @@ pub fn repair(
         && result.after.iterations < options.max_iterations
     {
         energy.restore(&positive);
+        // It starts injective, so no first cap is there to go past.
         let rest = UntangleOptions {
             max_iterations: options.max_iterations - result.after.iterations,
-            extension: options.extension.map(|e| Extension {
-                after: e.after.saturating_sub(result.after.iterations),
-                ..e
-            }),
+            extension: None,
             ..options.clone()
         };
         let second = untangle(&reduced, &energy, result.x.clone(), &rest, cancel, progress)?;
