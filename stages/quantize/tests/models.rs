@@ -270,3 +270,61 @@ fn every_model_quantizes_without_a_collapsed_patch() {
         }
     }
 }
+
+#[test]
+fn the_map_takes_the_trials_repair_along_when_that_inverts_fewer_tets() {
+    let Some(state) = shared_stage2("rocker.mesh") else {
+        return;
+    };
+    assert!(
+        state.trial_displacement.is_some(),
+        "rocker's stage II trial repairs its map: {}",
+        state.report["alignment"]["realizability"]
+    );
+    let mut cache = None;
+    let (from_trial, _, volume) = quantize(&state, &Params::default(), &mut cache);
+    let s = section(&from_trial);
+    assert_eq!(s["map_from_trial"], true, "{s}");
+    let quadratic_inverted = s["inverted_tets_quadratic"].as_u64().unwrap();
+    assert!(
+        s["inverted_tets"].as_u64().unwrap() < quadratic_inverted,
+        "{s}"
+    );
+
+    // Without the trial's displacement: the quadratic minimizer, the same domain.
+    let mut plain = state.clone();
+    plain.trial_displacement = None;
+    let (quadratic, _, plain_volume) = quantize(&plain, &Params::default(), &mut None);
+    let p = section(&quadratic);
+    assert_eq!(p["map_from_trial"], false, "{p}");
+    assert_eq!(p["inverted_tets"], quadratic_inverted);
+    assert_eq!(p["inverted_tets_quadratic"], quadratic_inverted);
+    // The same planes hold the same volume, whatever the interior does.
+    assert!(
+        (plain_volume - volume).abs() < 1e-6,
+        "{plain_volume} {volume}"
+    );
+    assert_eq!(from_trial.transitions, quadratic.transitions);
+    assert_ne!(from_trial.map, quadratic.map);
+
+    // A refinement quantizes again after the runner dropped stage II's map
+    // (the problem is rebuilt from the field): the displacement still goes
+    // along.
+    let mut refined = state.clone();
+    (refined.map, refined.map_stage) = (None, None);
+    let (again, _, _) = quantize(&refined, &Params::default(), &mut None);
+    let a = section(&again);
+    assert_eq!(a["map_source"], "field_poisson", "{a}");
+    assert_eq!(a["map_from_trial"], true, "{a}");
+    assert_eq!(a["inverted_tets"], s["inverted_tets"]);
+
+    // A displacement that moves the planes is not used, and fails nothing.
+    let half_unit = 0.5 * s["scale"].as_f64().unwrap();
+    let mut off = state.clone();
+    for p in off.trial_displacement.as_mut().unwrap() {
+        p.x += half_unit;
+    }
+    let (ignored, _, _) = quantize(&off, &Params::default(), &mut None);
+    assert_eq!(section(&ignored)["map_from_trial"], false);
+    assert_eq!(ignored.map, quadratic.map);
+}
