@@ -8,7 +8,12 @@
 //! `cargo bench -p polycube-engine --bench quality -- [MODEL...]` (names like
 //! `sphere` or `cad/flange`; default: all). `QUALITY_PARAMS="stage.key=value ..."`
 //! sets stage parameters, e.g. `improve_hex.raise_rounds=0` for the mesh
-//! without the worst-hex ascent.
+//! without the worst-hex ascent. `QUALITY_SEEDS=N` adds, after each row, N
+//! rows of the same model with every input vertex moved by up to 1e-9 of
+//! the bounding-box diagonal (seeds 1..N, size `default~1` and so on): the
+//! worst hex and the Hausdorff distance turn on decisions made near
+//! thresholds (a crease snap, a padding candidate), and these rows show how
+//! far a figure moves when nothing that matters does.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -84,9 +89,15 @@ fn main() {
     for path in &models {
         let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("?");
         let peer = PEER.iter().find(|p| p.0 == name);
-        run_model(path, &registry, None, peer);
-        if let Some(peer) = peer {
-            run_model(path, &registry, Some(peer.1), Some(peer));
+        let seeds: u64 = std::env::var("QUALITY_SEEDS")
+            .ok()
+            .and_then(|n| n.parse().ok())
+            .unwrap_or(0);
+        let sizes = std::iter::once(None).chain(peer.map(|p| Some(p.1)));
+        for hexes in sizes {
+            for seed in 0..=seeds {
+                run_model(path, &registry, hexes, peer, seed);
+            }
         }
     }
 }
@@ -96,11 +107,16 @@ fn run_model(
     registry: &polycube_pipeline::Registry,
     hexes: Option<usize>,
     peer: Option<&(&str, usize, f64, f64)>,
+    seed: u64,
 ) {
     let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("?");
-    let size = hexes.map_or("default".to_string(), |n| format!("{n}"));
+    let mut size = hexes.map_or("default".to_string(), |n| format!("{n}"));
+    if seed > 0 {
+        size = format!("{size}~{seed}");
+    }
     let mesh = match polycube_mesh::io::read_path(path)
         .map_err(|e| e.to_string())
+        .map(|raw| jiggled(raw, seed))
         .and_then(|raw| polycube_mesh::PreparedMesh::prepare(&raw).map_err(|e| e.to_string()))
     {
         Ok(m) => Arc::new(m),
@@ -169,4 +185,34 @@ fn run_model(
         f(&written["volume_ratio"], 4),
         100.0 * improve / total.max(1e-9),
     );
+}
+
+/// `raw` with every vertex moved by up to 1e-9 of its bounding-box diagonal
+/// in each coordinate, pseudo-randomly by `seed` (0: unchanged).
+fn jiggled(mut raw: polycube_mesh::RawMesh, seed: u64) -> polycube_mesh::RawMesh {
+    if seed == 0 {
+        return raw;
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in &raw.positions {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let diagonal = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
+    // xorshift64*: a fixed sequence per seed, no dependency.
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut uniform = || {
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    for p in &mut raw.positions {
+        for x in p.iter_mut() {
+            *x += 1e-9 * diagonal * uniform();
+        }
+    }
+    raw
 }
