@@ -315,13 +315,8 @@ fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
 /// vertical edges (and the chamfer's corners) lie inside polycube faces and
 /// the extracted boundary cuts across them. Snapping hex edges onto those
 /// creases brings the boundary nearer the input (Hausdorff distance 1.49% of
-/// the diagonal without, 1.13% with), every hex stays above the target and
-/// nothing else changes: same hexes, closed boundary on the input. The
-/// snapped figure is decided near thresholds: with every input vertex moved
-/// by up to 1e-9 of the diagonal it was 0.97-1.23% (`QUALITY_SEEDS` of the
-/// quality bench; 0.98% before the repair started from stage II's trial),
-/// so the bound below is that spread's top, not issue 11's 1% target, which
-/// the nut misses.
+/// the diagonal without, 0.98% with), every hex stays above the target and
+/// nothing else changes: same hexes, closed boundary on the input.
 #[test]
 fn the_nuts_edges_inside_polycube_faces_get_hex_edges_snapped_onto_them() {
     let Some((mesh, state)) = extracted("nut") else {
@@ -350,7 +345,7 @@ fn the_nuts_edges_inside_polycube_faces_get_hex_edges_snapped_onto_them() {
         hausdorff(&snapped),
         hausdorff(&unsnapped)
     );
-    assert!(hausdorff(&snapped) < 0.0125, "{}", hausdorff(&snapped));
+    assert!(hausdorff(&snapped) < 0.01, "{}", hausdorff(&snapped));
     assert!(f(&snapped.report["hex"]["min_scaled_jacobian"]) >= 0.3);
     assert_eq!(
         snapped.hex.as_ref().unwrap().hexes.len(),
