@@ -16,7 +16,7 @@ mod tests;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use polycube_mesh::{NONE, PreparedMesh, Vec3};
+use polycube_mesh::{NONE, PreparedMesh};
 use polycube_pipeline::{
     Axis, Chart, CubeRotation, Cut, Params, PipelineState, RoundingProgress, StageKind, Transition,
 };
@@ -113,11 +113,6 @@ pub fn state_to_proto_parts(state: &PipelineState, include_mesh: bool) -> pb::Pi
                 .map_stage
                 .map_or(pb::Stage::Unspecified, kind_to_proto) as i32,
         }),
-        trial_displacement: state
-            .trial_displacement
-            .as_deref()
-            .map(check::flatten_vec3s)
-            .unwrap_or_default(),
         hex: state.hex.as_deref().map(hex_to_proto),
         raw_hex: state.raw_hex.as_deref().map(hex_to_proto),
         history: state
@@ -233,23 +228,21 @@ pub fn state_from_proto_with_mesh(
     let (map, map_stage) = match pb.map {
         None => (None, None),
         Some(map) => {
-            let positions = chart_positions("map", "map.positions", &map.positions, cut.as_ref())?;
+            let c = cut
+                .as_ref()
+                .ok_or_else(|| ConversionError::invalid("map", "present without a cut"))?;
+            let positions = check::vec3s("map.positions", &map.positions)?;
+            check::length(
+                "map.positions",
+                positions.len(),
+                c.chart.vertex_count(),
+                "one point per chart vertex",
+            )?;
             let stage = kind_from_proto(map.stage).ok_or_else(|| {
                 ConversionError::invalid("map.stage", format!("{} is not a stage", map.stage))
             })?;
             (Some(positions), Some(stage))
         }
-    };
-    let trial_displacement = if pb.trial_displacement.is_empty() {
-        None
-    } else {
-        let field = "trial_displacement";
-        Some(chart_positions(
-            field,
-            field,
-            &pb.trial_displacement,
-            cut.as_ref(),
-        )?)
     };
     let hex = pb
         .hex
@@ -293,31 +286,11 @@ pub fn state_from_proto_with_mesh(
         transitions,
         map,
         map_stage,
-        trial_displacement,
         hex,
         raw_hex,
         history,
         report,
     })
-}
-
-/// One point per chart vertex of `cut` from `values` (field `field` of the
-/// message `message`, which needs a cut).
-fn chart_positions(
-    message: &str,
-    field: &str,
-    values: &[f64],
-    cut: Option<&Cut>,
-) -> Result<Vec<Vec3>, ConversionError> {
-    let c = cut.ok_or_else(|| ConversionError::invalid(message, "present without a cut"))?;
-    let positions = check::vec3s(field, values)?;
-    check::length(
-        field,
-        positions.len(),
-        c.chart.vertex_count(),
-        "one point per chart vertex",
-    )?;
-    Ok(positions)
 }
 
 fn cut_from_proto(pb: pb::Cut, mesh: &PreparedMesh) -> Result<Cut, ConversionError> {

@@ -77,11 +77,6 @@ fn full_state(mesh: Arc<PreparedMesh>) -> PipelineState {
             .collect(),
     );
     s.map_stage = Some(StageKind::Rounding);
-    s.trial_displacement = Some(
-        (0..cut.chart.vertex_count())
-            .map(|v| Vec3::new(v as f64, 0.2, -0.1))
-            .collect(),
-    );
     s.hex = Some(Arc::new(HexMesh {
         positions: (0..9).map(|i| Vec3::new(i as f64, 0.0, 1.0)).collect(),
         hexes: vec![[0, 1, 2, 3, 4, 5, 6, 7], [1, 2, 3, 4, 5, 6, 7, 8]],
@@ -117,7 +112,6 @@ fn assert_same(a: &PipelineState, b: &PipelineState) {
     assert_eq!(a.transitions, b.transitions);
     assert_eq!(a.map, b.map);
     assert_eq!(a.map_stage, b.map_stage);
-    assert_eq!(a.trial_displacement, b.trial_displacement);
     assert_eq!(a.hex, b.hex);
     assert_eq!(a.raw_hex, b.raw_hex);
     assert_eq!(a.history, b.history);
@@ -223,16 +217,6 @@ fn corrupt_states_are_refused_naming_the_field() {
     assert_eq!(
         field_of(refusal(|p| p.cut.as_mut().unwrap().cut_facets[0] = u64::MAX)),
         "cut.cut_facets"
-    );
-    assert_eq!(
-        field_of(refusal(|p| {
-            p.trial_displacement.truncate(3);
-        })),
-        "trial_displacement"
-    );
-    assert_eq!(
-        field_of(refusal(|p| p.trial_displacement[4] = f64::NAN)),
-        "trial_displacement"
     );
     assert_eq!(
         field_of(refusal(|p| p.cut.as_mut().unwrap().cut_facets.swap(0, 1))),

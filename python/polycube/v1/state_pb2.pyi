@@ -196,7 +196,7 @@ class HistoryEntry(_message.Message):
     def __init__(self, stage: _Optional[_Union[Stage, str]] = ..., implementation: _Optional[str] = ...) -> None: ...
 
 class PipelineState(_message.Message):
-    __slots__ = ("mesh", "cut", "quaternions", "labels", "rounding", "transitions", "map", "hex", "history", "report_json", "raw_hex", "surface", "trial_displacement")
+    __slots__ = ("mesh", "cut", "quaternions", "labels", "rounding", "transitions", "map", "hex", "history", "report_json", "raw_hex", "surface")
     MESH_FIELD_NUMBER: _ClassVar[int]
     CUT_FIELD_NUMBER: _ClassVar[int]
     QUATERNIONS_FIELD_NUMBER: _ClassVar[int]
@@ -209,7 +209,6 @@ class PipelineState(_message.Message):
     REPORT_JSON_FIELD_NUMBER: _ClassVar[int]
     RAW_HEX_FIELD_NUMBER: _ClassVar[int]
     SURFACE_FIELD_NUMBER: _ClassVar[int]
-    TRIAL_DISPLACEMENT_FIELD_NUMBER: _ClassVar[int]
     mesh: PreparedMesh
     cut: Cut
     quaternions: Quaternions
@@ -222,5 +221,4 @@ class PipelineState(_message.Message):
     report_json: str
     raw_hex: HexMesh
     surface: SurfaceMesh
-    trial_displacement: _containers.RepeatedScalarFieldContainer[float]
-    def __init__(self, mesh: _Optional[_Union[PreparedMesh, _Mapping]] = ..., cut: _Optional[_Union[Cut, _Mapping]] = ..., quaternions: _Optional[_Union[Quaternions, _Mapping]] = ..., labels: _Optional[_Union[Labels, _Mapping]] = ..., rounding: _Optional[_Union[RoundingProgress, _Mapping]] = ..., transitions: _Optional[_Union[Transitions, _Mapping]] = ..., map: _Optional[_Union[Map, _Mapping]] = ..., hex: _Optional[_Union[HexMesh, _Mapping]] = ..., history: _Optional[_Iterable[_Union[HistoryEntry, _Mapping]]] = ..., report_json: _Optional[str] = ..., raw_hex: _Optional[_Union[HexMesh, _Mapping]] = ..., surface: _Optional[_Union[SurfaceMesh, _Mapping]] = ..., trial_displacement: _Optional[_Iterable[float]] = ...) -> None: ...
+    def __init__(self, mesh: _Optional[_Union[PreparedMesh, _Mapping]] = ..., cut: _Optional[_Union[Cut, _Mapping]] = ..., quaternions: _Optional[_Union[Quaternions, _Mapping]] = ..., labels: _Optional[_Union[Labels, _Mapping]] = ..., rounding: _Optional[_Union[RoundingProgress, _Mapping]] = ..., transitions: _Optional[_Union[Transitions, _Mapping]] = ..., map: _Optional[_Union[Map, _Mapping]] = ..., hex: _Optional[_Union[HexMesh, _Mapping]] = ..., history: _Optional[_Iterable[_Union[HistoryEntry, _Mapping]]] = ..., report_json: _Optional[str] = ..., raw_hex: _Optional[_Union[HexMesh, _Mapping]] = ..., surface: _Optional[_Union[SurfaceMesh, _Mapping]] = ...) -> None: ...

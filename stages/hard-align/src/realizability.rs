@@ -18,11 +18,8 @@
 //! 3. the better of the two: realizable first, then fewer tets left
 //!    inverted, then the first.
 //!
-//! What the chosen labels' trial changed in their map is kept
-//! (`PipelineState::trial_displacement`) when it lowered the number of
-//! inverted tets: quantization re-solves the map from the aligned system
-//! and adds the change, so the `repair` stage starts where the trial ended
-//! instead of from the Poisson map's inversions again.
+//! The trial's map is not kept: quantization re-solves the map from the
+//! aligned system anyway, and the `repair` stage repairs that one.
 
 use std::time::Instant;
 
@@ -93,10 +90,6 @@ pub struct Trial {
     pub iterations: usize,
     /// Seconds.
     pub seconds: f64,
-    /// What the trial's repair changed in the map, when it lowered the
-    /// number of inverted tets ([`align_realizably`] moves it into the
-    /// result).
-    pub displacement: Option<Vec<polycube_mesh::Vec3>>,
 }
 
 impl Trial {
@@ -161,7 +154,6 @@ pub fn trial_repair(
             stop: "the map turns the solid inside out".into(),
             iterations: 0,
             seconds: 0.0,
-            displacement: None,
         });
     }
     if inverted == 0 || inverted as f64 > TRIAL_LIMIT_FRACTION * tets as f64 {
@@ -177,7 +169,6 @@ pub fn trial_repair(
             }
             .into(),
             seconds: 0.0,
-            displacement: None,
         });
     }
     let start = Instant::now();
@@ -208,7 +199,6 @@ pub fn trial_repair(
                 stop: e.to_string(),
                 iterations: 0,
                 seconds: start.elapsed().as_secs_f64(),
-                displacement: None,
             });
         }
     };
@@ -219,11 +209,6 @@ pub fn trial_repair(
         stop: outcome.result.stop.name().into(),
         iterations: outcome.result.after.iterations,
         seconds: start.elapsed().as_secs_f64(),
-        displacement: (outcome.inverted_after < inverted).then(|| {
-            (outcome.map.iter().zip(&result.map))
-                .map(|(repaired, aligned)| repaired - aligned)
-                .collect()
-        }),
     })
 }
 
@@ -264,8 +249,7 @@ pub fn align_realizably(
     if !options.trial_repair {
         return Ok(best);
     }
-    let mut trial = trial_repair(state, &best, cancelled)?;
-    let mut displacement = trial.displacement.take();
+    let trial = trial_repair(state, &best, cancelled)?;
     let mut attempts = vec![(LabelSource::Input, trial.clone())];
     let mut chosen = (LabelSource::Input, trial);
     if !chosen.1.realizable() && options.fallback_extrinsic {
@@ -283,8 +267,7 @@ pub fn align_realizably(
                 ..*options
             };
             let mut other = align(state, input, &fallback_options, cancelled)?;
-            let mut t = trial_repair(state, &other, cancelled)?;
-            let other_displacement = t.displacement.take();
+            let t = trial_repair(state, &other, cancelled)?;
             attempts.push((LabelSource::Extrinsic, t.clone()));
             let better = (t.realizable(), std::cmp::Reverse(t.inverted_after))
                 > (
@@ -295,11 +278,9 @@ pub fn align_realizably(
                 other.quaternions = Some(field);
                 best = other;
                 chosen = (LabelSource::Extrinsic, t);
-                displacement = other_displacement;
             }
         }
     }
-    best.trial_displacement = displacement;
     best.realizability = Some(Realizability {
         chosen: chosen.0,
         realizable: chosen.1.realizable(),

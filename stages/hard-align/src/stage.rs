@@ -120,9 +120,6 @@ pub struct HardAlignResult {
     pub label_repair: crate::label_repair::LabelRepairReport,
     /// The realizability trial and fallback, when they ran.
     pub realizability: Option<crate::realizability::Realizability>,
-    /// What the chosen labels' trial changed in `map`, when that lowered the
-    /// number of inverted tets.
-    pub trial_displacement: Option<Vec<Vec3>>,
     /// Constraint violations of the result.
     pub violations: Violations,
     /// Tets with det grad f <= 0.
@@ -362,7 +359,6 @@ pub fn align(
         cleanup,
         label_repair,
         realizability: None,
-        trial_displacement: None,
         violations,
         inverted_tets: inverted,
         validity,
@@ -457,7 +453,6 @@ impl Stage for GregsonPoisson {
         next.transitions = Some(result.transitions);
         next.map = Some(result.map);
         next.map_stage = Some(StageKind::HardAlign);
-        next.trial_displacement = result.trial_displacement;
         if let Some(q) = result.quaternions {
             next.quaternions = Some(q);
         }

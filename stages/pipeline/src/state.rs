@@ -140,13 +140,6 @@ pub struct PipelineState {
     pub map: Option<Vec<Vec3>>,
     /// The stage that last wrote `map`.
     pub map_stage: Option<StageKind>,
-    /// What stage II's realizability trial changed in its map, per chart
-    /// vertex (zero across planes, edge lines and transitions), when the
-    /// trial lowered the number of inverted tets. Quantization adds it to
-    /// its own map where that inverts fewer tets, so the repair starts where
-    /// the trial ended, not from the quadratic minimizer's inversions.
-    /// Written by `hard_align`.
-    pub trial_displacement: Option<Vec<Vec3>>,
     /// The hex mesh: the one `improve_hex` made once it has run, else the extracted one.
     pub hex: Option<Arc<HexMesh>>,
     /// The mesh `extract_hex` produced, kept by `run_stage` when `improve_hex`
@@ -171,7 +164,6 @@ impl PipelineState {
             transitions: None,
             map: None,
             map_stage: None,
-            trial_displacement: None,
             hex: None,
             raw_hex: None,
             history: Vec::new(),
@@ -238,7 +230,6 @@ impl PipelineState {
         }
         if kind <= HardAlign {
             self.transitions = None;
-            self.trial_displacement = None;
         }
         if self.map_stage.is_some_and(|s| s >= kind) {
             self.map = None;

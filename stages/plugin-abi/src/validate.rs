@@ -93,10 +93,6 @@ pub fn check_answer(
     }
     // run_stage keeps the extracted mesh; no plugin writes it.
     next.raw_hex = input.raw_hex.clone();
-    // Only stage II has a trial map to give.
-    if kind != StageKind::HardAlign {
-        next.trial_displacement = input.trial_displacement.clone();
-    }
     next.history = input.history.clone();
     let mut report = input.report.clone();
     for own in own_sections(kind) {
@@ -249,17 +245,6 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("input surface"), "{e}");
-    }
-
-    #[test]
-    fn only_hard_align_gives_a_trial_map() {
-        let input = cube_state();
-        let mut next = input.clone();
-        next.trial_displacement = Some(vec![polycube_mesh::Vec3::zeros(); 3]);
-        let dropped = check_answer(StageKind::Quantize, &input, next.clone()).unwrap();
-        assert_eq!(dropped.trial_displacement, input.trial_displacement);
-        let kept = check_answer(StageKind::HardAlign, &input, next.clone()).unwrap();
-        assert_eq!(kept.trial_displacement, next.trial_displacement);
     }
 
     #[test]

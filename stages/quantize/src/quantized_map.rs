@@ -31,11 +31,6 @@ pub struct QuantizedMap {
     pub volume: f64,
     /// Tets with det grad f <= 0.
     pub inverted_tets: usize,
-    /// Tets with det grad f <= 0 in the quadratic minimizer.
-    pub quadratic_inverted_tets: usize,
-    /// Whether `map` is the quadratic minimizer plus stage II's trial
-    /// displacement (which inverts fewer tets) rather than the minimizer.
-    pub from_trial: bool,
 }
 
 impl QuantizedMap {
@@ -45,58 +40,15 @@ impl QuantizedMap {
     }
 }
 
-/// Rounds the coordinates of `map` that a plane or an edge line fixes with
-/// `snap`, returning the largest distance `snap` reports.
-fn snap_constrained(
-    map: &mut [Vec3],
-    problem: &AlignedProblem,
-    mesh: &TetMesh,
-    cut: &Cut,
-    snap: impl Fn(&mut f64) -> f64,
-) -> f64 {
-    let mut snapped: f64 = 0.0;
-    for (b, facet) in mesh.conn().boundary.iter().enumerate() {
-        let d = problem.labels[b].dimension();
-        for v in facet.vertices {
-            let c = cut.chart.corner(mesh.tets(), facet.tet, v);
-            snapped = snapped.max(snap(&mut map[c][d]));
-        }
-    }
-    for e in problem.system.edge_constraints() {
-        snapped = snapped.max(snap(&mut map[e.a][e.dimension]));
-        snapped = snapped.max(snap(&mut map[e.b][e.dimension]));
-    }
-    snapped
-}
-
-/// `quantized` (grid units) plus stage II's trial `displacement` (model
-/// units): the trial's repair applied to the quantized map. The
-/// displacement is zero across planes, edge lines and transitions, so the
-/// sum keeps them (to rounding, which the caller's snap checks). `None`
-/// when the lengths differ.
-fn displaced(quantized: &[Vec3], displacement: &[Vec3], unit: f64) -> Option<Vec<Vec3>> {
-    (displacement.len() == quantized.len()).then(|| {
-        quantized
-            .iter()
-            .zip(displacement)
-            .map(|(q, d)| q + d / unit)
-            .collect()
-    })
-}
-
 /// The full minimizer for the fixed variables of `solve` (one
 /// back-substitution with stage II's factor), translated into `solve`'s
-/// gauge and divided by the grid unit. With `displacement`, what stage II's
-/// realizability trial changed in its map, the map is that minimizer plus
-/// the change where this inverts fewer tets (areas, volume and the figures
-/// of the domain stay the minimizer's).
+/// gauge and divided by the grid unit.
 pub fn quantized_map(
     problem: &AlignedProblem,
     solve: &FixedSolve,
     unit: f64,
     mesh: &TetMesh,
     cut: &Cut,
-    displacement: Option<&[Vec3]>,
 ) -> Result<QuantizedMap, StageError> {
     let system = &problem.system;
     let locals = system.free_coordinates();
@@ -133,23 +85,28 @@ pub fn quantized_map(
         })
         .collect();
 
-    let snap = |x: &mut f64| {
+    let conn = mesh.conn();
+    let chart = &cut.chart;
+    let mut snapped: f64 = 0.0;
+    let mut snap = |x: &mut f64| {
         let r = x.round();
-        let off = (*x - r).abs();
+        snapped = snapped.max((*x - r).abs());
         *x = r;
-        off
     };
-    let mut snapped = snap_constrained(&mut map, problem, mesh, cut, snap);
-    // A displacement that moves a plane or an edge line (it is zero there
-    // to rounding) is not used.
-    let moved = displacement
-        .and_then(|d| displaced(&map, d, unit))
-        .and_then(|mut m| {
-            (snap_constrained(&mut m, problem, mesh, cut, snap) <= SNAP).then_some(m)
-        });
+    for (b, facet) in conn.boundary.iter().enumerate() {
+        let d = problem.labels[b].dimension();
+        for v in facet.vertices {
+            let c = chart.corner(mesh.tets(), facet.tet, v);
+            snap(&mut map[c][d]);
+        }
+    }
+    for e in system.edge_constraints() {
+        snap(&mut map[e.a][e.dimension]);
+        snap(&mut map[e.b][e.dimension]);
+    }
     for t in &mut transitions {
         for k in 0..3 {
-            snapped = snapped.max(snap(&mut t.translation[k]));
+            snap(&mut t.translation[k]);
         }
     }
     if snapped > SNAP {
@@ -159,7 +116,6 @@ pub fn quantized_map(
         )));
     }
 
-    let (conn, chart) = (mesh.conn(), &cut.chart);
     let mut patch_areas = vec![0.0; problem.patches.count()];
     for (b, facet) in conn.boundary.iter().enumerate() {
         let p = facet
@@ -169,24 +125,13 @@ pub fn quantized_map(
             0.5 * (p[1] - p[0]).cross(&(p[2] - p[0])).norm();
     }
     let volume = chart.mapped_volume(&map);
-    let quadratic_inverted = inverted_tets(mesh, cut, &map);
-    let mut quantized = QuantizedMap {
+    let inverted = inverted_tets(mesh, cut, &map);
+    Ok(QuantizedMap {
         map,
         transitions,
         snapped,
         patch_areas,
         volume,
-        inverted_tets: quadratic_inverted,
-        quadratic_inverted_tets: quadratic_inverted,
-        from_trial: false,
-    };
-    if let Some(moved) = moved {
-        let inverted = inverted_tets(mesh, cut, &moved);
-        if inverted < quadratic_inverted {
-            quantized.map = moved;
-            quantized.inverted_tets = inverted;
-            quantized.from_trial = true;
-        }
-    }
-    Ok(quantized)
+        inverted_tets: inverted,
+    })
 }

@@ -175,14 +175,7 @@ pub fn quantize_with<'p>(
     cancelled()?;
     let t = Instant::now();
     let cut = state.cut.as_deref().expect("prepare checked the cut");
-    let quantized = quantized_map(
-        &prepared.problem,
-        &solve,
-        unit,
-        state.mesh.mesh(),
-        cut,
-        state.trial_displacement.as_deref(),
-    )?;
+    let quantized = quantized_map(&prepared.problem, &solve, unit, state.mesh.mesh(), cut)?;
     let gauge = solve.gauge();
     Ok(Outcome {
         quantized,
@@ -229,8 +222,6 @@ pub fn report(
         "order_conflicts": s.conflicts,
         "inverted_tets_before": prepared.inverted_before,
         "inverted_tets": q.inverted_tets,
-        "inverted_tets_quadratic": q.quadratic_inverted_tets,
-        "map_from_trial": q.from_trial,
         "snapped": q.snapped,
         "gauge": outcome.gauge,
         "gauge_free": prepared.block.gauge_free,
