@@ -86,13 +86,13 @@ fn main() {
         "p.min",
         "p.mean"
     );
+    let seeds: u64 = std::env::var("QUALITY_SEEDS")
+        .ok()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
     for path in &models {
         let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("?");
         let peer = PEER.iter().find(|p| p.0 == name);
-        let seeds: u64 = std::env::var("QUALITY_SEEDS")
-            .ok()
-            .and_then(|n| n.parse().ok())
-            .unwrap_or(0);
         let sizes = std::iter::once(None).chain(peer.map(|p| Some(p.1)));
         for hexes in sizes {
             for seed in 0..=seeds {
