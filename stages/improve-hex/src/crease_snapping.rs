@@ -56,7 +56,7 @@ pub const SNAP_FLOOR: f64 = 0.3;
 const CLOSENESS: f64 = 4.0;
 
 /// What [`snap_to_creases`] did.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct CreaseSnapping {
     /// Crease chains of the input.
     pub chains: usize,
@@ -67,8 +67,30 @@ pub struct CreaseSnapping {
     /// Chains left cut across: no path in the tube, no vertex safe to move,
     /// or the snap would not bring the boundary nearer the input.
     pub left: usize,
+    /// Why they were left (the counts add up to `left`).
+    pub left_because: LeftBecause,
+    /// Of the chains left that have a path, the one the boundary around it
+    /// is farthest off the input: that largest distance (two-sided, as the
+    /// snap measures it) and the chain's two ends.
+    pub worst_left: Option<(f64, Vec3, Vec3)>,
     /// Vertices moved.
     pub moved_vertices: usize,
+}
+
+/// Why chains were left cut across ([`CreaseSnapping::left`]).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct LeftBecause {
+    /// No boundary path runs along the chain, in either tube.
+    pub no_path: usize,
+    /// No vertex of the path off the crease may move: each turns inside a
+    /// quad, lies on another crease or a corner, was moved onto another
+    /// chain, would come out of order along the chain, or is an end of a
+    /// path of the wide tube.
+    pub no_movable_vertex: usize,
+    /// Every move would take a hex below the snap's floor.
+    pub unsafe_moves: usize,
+    /// The moves would not bring the boundary nearer the input there.
+    pub not_nearer: usize,
 }
 
 /// The closest point of the polyline `chain` to `x`: distance, arc length
@@ -282,6 +304,7 @@ pub fn snap_to_creases(hex: &mut HexMesh, surface: &Surface) -> CreaseSnapping {
             path_along(hex, &graph, &boundary, longest, chain, width).map(|(t, p)| (width, t, p))
         }) else {
             report.left += 1;
+            report.left_because.no_path += 1;
             continue;
         };
         if path.iter().all(|v| tube[v] <= ON_CREASE * graph.length[v]) {
@@ -304,6 +327,7 @@ pub fn snap_to_creases(hex: &mut HexMesh, surface: &Surface) -> CreaseSnapping {
         nearby.dedup();
         let before = local_distance(hex, &graph.quads, &nearby, chain, &query);
         let mut snapped = Vec::new();
+        let movable = !targets.is_empty();
         for (v, x) in targets {
             if safe_move(hex, &hexes_at, v, x) {
                 snapped.push((v, hex.positions[v]));
@@ -323,10 +347,19 @@ pub fn snap_to_creases(hex: &mut HexMesh, surface: &Surface) -> CreaseSnapping {
             moved.extend(snapped.iter().map(|s| s.0));
             report.snapped += 1;
         } else {
+            let why = &mut report.left_because;
+            match (movable, snapped.is_empty()) {
+                (false, _) => why.no_movable_vertex += 1,
+                (true, true) => why.unsafe_moves += 1,
+                (true, false) => why.not_nearer += 1,
+            }
             for (v, x) in snapped {
                 hex.positions[v] = x;
             }
             report.left += 1;
+            if report.worst_left.is_none_or(|w| before.0 > w.0) {
+                report.worst_left = Some((before.0, chain[0], chain[chain.len() - 1]));
+            }
         }
     }
     report.moved_vertices = moved.len();

@@ -330,7 +330,9 @@ fn smoothing_json(s: &Smoothing, diagonal: f64) -> Value {
     })
 }
 
-fn snapping_json(s: &CreaseSnapping, enabled: bool, kept: bool) -> Value {
+fn snapping_json(s: &CreaseSnapping, enabled: bool, kept: bool, diagonal: f64) -> Value {
+    let why = &s.left_because;
+    let point = |p: &polycube_mesh::Vec3| json!([p.x, p.y, p.z]);
     json!({
         "enabled": enabled,
         "kept": kept,
@@ -338,6 +340,17 @@ fn snapping_json(s: &CreaseSnapping, enabled: bool, kept: bool) -> Value {
         "followed": s.followed,
         "snapped": s.snapped,
         "left": s.left,
+        "left_because": {
+            "no_path": why.no_path,
+            "no_movable_vertex": why.no_movable_vertex,
+            "unsafe_moves": why.unsafe_moves,
+            "not_nearer": why.not_nearer,
+        },
+        "worst_left": s.worst_left.map(|(d, from, to)| json!({
+            "distance_rel": finite(d / diagonal),
+            "from": point(&from),
+            "to": point(&to),
+        })),
         "moved_vertices": s.moved_vertices,
     })
 }
@@ -749,7 +762,7 @@ pub fn improve(
         "smoothed": options.smooth,
         "raw": raw_figures,
         "final": figures(&final_quality),
-        "crease_snapping": snapping_json(&snapping, options.snap_creases, snap_kept),
+        "crease_snapping": snapping_json(&snapping, options.snap_creases, snap_kept, diagonal),
         "candidates": tried,
         "padding": best.padding,
         "smoothing": best.smoothing,

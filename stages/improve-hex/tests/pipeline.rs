@@ -354,6 +354,56 @@ fn the_nuts_edges_inside_polycube_faces_get_hex_edges_snapped_onto_them() {
     assert_hex_describes_the_final_mesh(&snapped, mesh.mesh());
 }
 
+/// The report says why each crease was left cut across, and which one the
+/// boundary is farthest off. Rocker: the crease along the top of its web
+/// (y = z = 0.8) ends half an edge from its corner on the boss, and moving
+/// the path's end there would take a hex from 0.45 to 0.013, so it is left
+/// and the boundary there is off the input by more than 1% of the diagonal.
+/// Nut at 312 hexes: its hexagon's rims run along paths whose vertices all
+/// lie on other creases or turn inside quads.
+#[test]
+fn the_report_says_why_creases_were_left_and_which_is_worst() {
+    let left = |s: &PipelineState| {
+        let snapping = s.report["improve_hex"]["crease_snapping"].clone();
+        let why = &snapping["left_because"];
+        let count = |k: &str| why[k].as_u64().unwrap_or_else(|| panic!("{k}: {why}"));
+        let sum = ["no_path", "no_movable_vertex", "unsafe_moves", "not_nearer"]
+            .map(count)
+            .iter()
+            .sum::<u64>();
+        assert_eq!(snapping["left"].as_u64(), Some(sum), "{snapping}");
+        snapping
+    };
+    let Some((_, rocker)) = extracted("rocker") else {
+        return;
+    };
+    let improved = run(StageKind::ImproveHex, &rocker, &Params::default()).unwrap();
+    let snapping = left(&improved);
+    assert!(
+        snapping["left_because"]["unsafe_moves"].as_u64() >= Some(1),
+        "{snapping}"
+    );
+    let worst = &snapping["worst_left"];
+    assert!(f(&worst["distance_rel"]) > 0.01, "{worst}");
+    for end in ["from", "to"] {
+        let p = &worst[end];
+        assert!(
+            (f(&p[1]) - 0.8).abs() < 1e-9 && (f(&p[2]) - 0.8).abs() < 1e-9,
+            "{worst}"
+        );
+    }
+    let Some((_, nut)) = extracted_with("nut", &Params::from_pairs([("hexes", "332")])) else {
+        return;
+    };
+    let improved = run(StageKind::ImproveHex, &nut, &Params::default()).unwrap();
+    let snapping = left(&improved);
+    assert!(snapping["left"].as_u64() > Some(0), "{snapping}");
+    assert_eq!(
+        snapping["left_because"]["no_movable_vertex"], snapping["left"],
+        "{snapping}"
+    );
+}
+
 /// When the snapped mesh's worst hex misses the target, the extracted mesh
 /// competes too and the better worst hex wins. With a target no candidate
 /// reaches (0.99), on the nut the unsnapped mesh's worst hex (about 0.52)
