@@ -20,16 +20,6 @@ use tonic::service::interceptor::InterceptedService;
 use tonic::transport::Channel;
 use tonic::{Request, Status};
 
-/// The packages the tests run, built by [`binaries`].
-const PACKAGES: [&str; 6] = [
-    "polycube-server",
-    "polycube-client",
-    "polycube-plugin-panicking-test",
-    "polycube-plugin-extrinsic",
-    "polycube-plugin-plain-rounding",
-    "polycube-plugin-tetgen",
-];
-
 /// Where the built programs are.
 pub struct Binaries {
     /// The daemon.
@@ -59,11 +49,13 @@ pub fn binaries() -> &'static Binaries {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut cmd = Command::new(cargo);
         cmd.current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-            .args(["build", "--profile", profile, "--target-dir"])
+            .args(["build", "--profile", profile])
+            // What `cargo test --workspace` builds (as polycube-testkit's
+            // WORKSPACE_BUILD), so every unit is fresh; a few packages
+            // alone would unify features differently and rebuild.
+            .args(["--workspace", "--lib", "--bins", "--tests", "--examples"])
+            .arg("--target-dir")
             .arg(target_dir);
-        for p in PACKAGES {
-            cmd.args(["-p", p]);
-        }
         let out = cmd.output().expect("cargo can be started");
         assert!(
             out.status.success(),

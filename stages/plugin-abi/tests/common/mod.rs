@@ -7,16 +7,10 @@ use std::sync::{Arc, OnceLock};
 use polycube_mesh::PreparedMesh;
 use polycube_pipeline::PipelineState;
 
-/// The plugin packages this test loads, built by [`plugin_dir`].
-const PLUGINS: [&str; 4] = [
-    "polycube-plugin-extrinsic",
-    "polycube-plugin-panicking-test",
-    "polycube-plugin-bad-abi-test",
-    "polycube-plugin-no-entry-test",
-];
-
-/// Builds the plugin cdylibs with the cargo running this test, in the same
-/// target directory and profile, and returns the directory holding them.
+/// Builds the plugin cdylibs this test loads (extrinsic and the three test
+/// plugins, with the rest of the workspace: `WORKSPACE_BUILD`) with the cargo
+/// running this test, in the same target directory and profile, and returns
+/// the directory holding them.
 /// The outer `cargo test` has finished building (and released its lock)
 /// before tests run, so this inner build cannot deadlock on it; the build
 /// runs once per test process.
@@ -38,11 +32,10 @@ pub fn plugin_dir() -> &'static Path {
         let mut command = Command::new(cargo);
         command
             .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
-            .args(["build", "--profile", profile, "--target-dir"])
+            .args(["build", "--profile", profile])
+            .args(polycube_testkit::WORKSPACE_BUILD)
+            .arg("--target-dir")
             .arg(target_dir);
-        for p in PLUGINS {
-            command.args(["-p", p]);
-        }
         let output = command.output().expect("cargo can be started");
         assert!(
             output.status.success(),

@@ -30,14 +30,9 @@ fn library() -> &'static Path {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let output = Command::new(cargo)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args([
-                "build",
-                "--profile",
-                profile,
-                "-p",
-                env!("CARGO_PKG_NAME"),
-                "--target-dir",
-            ])
+            .args(["build", "--profile", profile])
+            .args(polycube_testkit::WORKSPACE_BUILD)
+            .arg("--target-dir")
             .arg(target_dir)
             .output()
             .expect("cargo starts");
