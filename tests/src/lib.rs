@@ -50,10 +50,7 @@ pub fn binaries() -> &'static Binaries {
         let mut cmd = Command::new(cargo);
         cmd.current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
             .args(["build", "--profile", profile])
-            // What `cargo test --workspace` builds (as polycube-testkit's
-            // WORKSPACE_BUILD), so every unit is fresh; a few packages
-            // alone would unify features differently and rebuild.
-            .args(["--workspace", "--lib", "--bins", "--tests", "--examples"])
+            .args(polycube_testkit::WORKSPACE_BUILD)
             .arg("--target-dir")
             .arg(target_dir);
         let out = cmd.output().expect("cargo can be started");

@@ -10,14 +10,16 @@ pub mod random;
 pub mod synthetic;
 
 /// The target selection of a test's own `cargo build` of the plugins and
-/// binaries it loads: the one `cargo test --workspace` builds, so the build
-/// finds every unit fresh. A selection of a few packages unifies the
+/// binaries it loads: the one `cargo test --workspace` builds, so that build
+/// reuses the outer build's units. A selection of a few packages unifies the
 /// dependencies' features differently, rebuilds them, and overwrites the
 /// plugins' libraries (whose file names carry no hash) under the outer
-/// build: on a cold CI run the three such builds took 128-197 s each, and
-/// right after `cargo test --workspace --no-run` the plugin tests now take
-/// 2.1 s and 1.4 s. A run of a few packages' tests (`cargo test -p ...`)
-/// still rebuilds what its own selection unifies differently.
+/// build. On a cold CI run the three test binaries with such a build took
+/// 128, 197 and 185 s before and 83, 48 and 48 s with this selection (some
+/// units are still built there, not found why); right after `cargo test
+/// --workspace --no-run` the two plugin test binaries take 2.1 s and 1.4 s.
+/// A run of a few packages' tests (`cargo test -p ...`) still rebuilds what
+/// its own selection unifies differently.
 pub const WORKSPACE_BUILD: [&str; 5] = ["--workspace", "--lib", "--bins", "--tests", "--examples"];
 
 pub use grids::kuhn_cube;
