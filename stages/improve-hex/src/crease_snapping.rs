@@ -52,6 +52,12 @@ pub const WIDE_GAIN: f64 = 0.95;
 /// The scaled Jacobian a snap may take a hex down to (unless it was lower).
 pub const SNAP_FLOOR: f64 = 0.3;
 
+/// The scaled Jacobian the retry of [`snap_to_creases_reaching`] lets the
+/// ends of its path take a hex down to: still a valid hex, which the
+/// smoothing and the ascent raise again where the mesh allows (rocker's
+/// web end: 0.013, then 0.358 in the written mesh).
+pub const FAR_SNAP_FLOOR: f64 = 0.01;
+
 /// Weight of the distance to the chain against the length of the path.
 const CLOSENESS: f64 = 4.0;
 
@@ -73,6 +79,10 @@ pub struct CreaseSnapping {
     /// is farthest off the input: that largest distance (two-sided, as the
     /// snap measures it) and the chain's two ends.
     pub worst_left: Option<(f64, Vec3, Vec3)>,
+    /// Whether the retry of [`snap_to_creases_reaching`] snapped the worst
+    /// left chain (it then still counts in `left` and `worst_left`, which
+    /// describe the first pass).
+    pub far_snapped: bool,
     /// Vertices moved.
     pub moved_vertices: usize,
 }
@@ -268,6 +278,27 @@ fn path_along(
 /// cuts across, where that is safe and brings the boundary nearer the input
 /// there (see the module comment).
 pub fn snap_to_creases(hex: &mut HexMesh, surface: &Surface) -> CreaseSnapping {
+    snap(hex, surface, None)
+}
+
+/// [`snap_to_creases`], then, when the chain left cut across that the
+/// boundary is farthest off ([`CreaseSnapping::worst_left`]) is off by more
+/// than `beyond` (model units), that chain once more with the ends of its
+/// path free to take a hex down to [`FAR_SNAP_FLOOR`]: the end of rocker's
+/// web top edge is half an edge from its corner on the boss, and the move
+/// there takes a hex to 0.013, which the smoothing and the ascent raise
+/// again. Whether the mesh that gives is the better one is for the caller
+/// to measure; [`CreaseSnapping::far_snapped`] says whether the retry moved
+/// anything.
+pub fn snap_to_creases_reaching(
+    hex: &mut HexMesh,
+    surface: &Surface,
+    beyond: f64,
+) -> CreaseSnapping {
+    snap(hex, surface, Some(beyond))
+}
+
+fn snap(hex: &mut HexMesh, surface: &Surface, far_beyond: Option<f64>) -> CreaseSnapping {
     let mut report = CreaseSnapping {
         chains: surface.chains.len(),
         ..Default::default()
@@ -275,48 +306,134 @@ pub fn snap_to_creases(hex: &mut HexMesh, surface: &Surface) -> CreaseSnapping {
     if surface.chains.is_empty() {
         return report;
     }
-    let graph = BoundaryGraph::new(hex);
-    let query = SurfaceQuery::new(surface);
-    let mut boundary: Vec<usize> = graph.length.keys().copied().collect();
-    boundary.sort_unstable();
-    let mut hexes_at: Vec<Vec<usize>> = vec![Vec::new(); hex.positions.len()];
-    for (h, cell) in hex.hexes.iter().enumerate() {
-        for &v in cell {
-            hexes_at[v].push(h);
+    let mut snapper = Snapper::new(hex, surface);
+    let mut worst: Option<usize> = None;
+    for (c, chain) in surface.chains.iter().enumerate() {
+        match snapper.snap_chain(hex, chain, SNAP_FLOOR) {
+            Outcome::Followed => report.followed += 1,
+            Outcome::Snapped => report.snapped += 1,
+            Outcome::Left(why, before) => {
+                report.left += 1;
+                let counts = &mut report.left_because;
+                *match why {
+                    Why::NoPath => &mut counts.no_path,
+                    Why::NoMovableVertex => &mut counts.no_movable_vertex,
+                    Why::UnsafeMoves => &mut counts.unsafe_moves,
+                    Why::NotNearer => &mut counts.not_nearer,
+                } += 1;
+                if why != Why::NoPath && report.worst_left.is_none_or(|w| before > w.0) {
+                    report.worst_left = Some((before, chain[0], chain[chain.len() - 1]));
+                    worst = Some(c);
+                }
+            }
         }
     }
-    let longest = graph.length.values().fold(0.0f64, |a, &b| a.max(b));
-    let mut hint = 0;
-    let on_crease: HashMap<usize, bool> = boundary
-        .iter()
-        .map(|&v| {
-            let d = query.crease_distance(&hex.positions[v], &mut hint);
-            (v, d <= ON_CREASE * graph.length[&v])
-        })
-        .collect();
-    let mut moved: HashSet<usize> = HashSet::new();
-    for chain in &surface.chains {
+    if let (Some(beyond), Some(c), Some((before, ..))) = (far_beyond, worst, report.worst_left)
+        && before > beyond
+    {
+        let chain = &surface.chains[c];
+        report.far_snapped = snapper.snap_chain(hex, chain, FAR_SNAP_FLOOR) == Outcome::Snapped;
+    }
+    report.moved_vertices = snapper.moved.len();
+    report
+}
+
+/// What became of one chain in [`Snapper::snap_chain`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Outcome {
+    Followed,
+    Snapped,
+    /// Left cut across, why, and the largest distance around it.
+    Left(Why, f64),
+}
+
+/// Why a chain was left ([`LeftBecause`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Why {
+    NoPath,
+    NoMovableVertex,
+    UnsafeMoves,
+    NotNearer,
+}
+
+/// What the snap of each chain looks up, built once per mesh, and the
+/// vertices already moved onto a chain.
+struct Snapper<'a> {
+    graph: BoundaryGraph,
+    query: SurfaceQuery<'a>,
+    boundary: Vec<usize>,
+    hexes_at: Vec<Vec<usize>>,
+    longest: f64,
+    on_crease: HashMap<usize, bool>,
+    moved: HashSet<usize>,
+}
+
+impl<'a> Snapper<'a> {
+    fn new(hex: &HexMesh, surface: &'a Surface) -> Self {
+        let graph = BoundaryGraph::new(hex);
+        let query = SurfaceQuery::new(surface);
+        let mut boundary: Vec<usize> = graph.length.keys().copied().collect();
+        boundary.sort_unstable();
+        let mut hexes_at: Vec<Vec<usize>> = vec![Vec::new(); hex.positions.len()];
+        for (h, cell) in hex.hexes.iter().enumerate() {
+            for &v in cell {
+                hexes_at[v].push(h);
+            }
+        }
+        let longest = graph.length.values().fold(0.0f64, |a, &b| a.max(b));
+        let mut hint = 0;
+        let on_crease: HashMap<usize, bool> = boundary
+            .iter()
+            .map(|&v| {
+                let d = query.crease_distance(&hex.positions[v], &mut hint);
+                (v, d <= ON_CREASE * graph.length[&v])
+            })
+            .collect();
+        Snapper {
+            graph,
+            query,
+            boundary,
+            hexes_at,
+            longest,
+            on_crease,
+            moved: HashSet::new(),
+        }
+    }
+
+    /// Snaps the path nearest `chain` onto it, where that is safe (no hex
+    /// below the smaller of its scaled Jacobian before and [`SNAP_FLOOR`],
+    /// `end_floor` for the path's ends) and brings the boundary nearer;
+    /// otherwise leaves `hex` as it was.
+    fn snap_chain(&mut self, hex: &mut HexMesh, chain: &[Vec3], end_floor: f64) -> Outcome {
+        let graph = &self.graph;
         // A crease across the middle of a quad column, at a convex edge the
         // quads chamfer, lies about one edge length from both columns (the
         // chamfer's chord is shorter than the surface path): the wider tube
         // finds it (gear's tooth tips), only where the narrow one did not.
         let Some((width, tube, path)) = [TUBE, WIDE_TUBE].into_iter().find_map(|width| {
-            path_along(hex, &graph, &boundary, longest, chain, width).map(|(t, p)| (width, t, p))
+            path_along(hex, graph, &self.boundary, self.longest, chain, width)
+                .map(|(t, p)| (width, t, p))
         }) else {
-            report.left += 1;
-            report.left_because.no_path += 1;
-            continue;
+            return Outcome::Left(Why::NoPath, 0.0);
         };
         if path.iter().all(|v| tube[v] <= ON_CREASE * graph.length[v]) {
-            report.followed += 1;
-            continue;
+            return Outcome::Followed;
         }
-        let mut targets = snapped_positions(hex, &graph, &query, &on_crease, &moved, chain, &path);
+        let query = &self.query;
+        let mut targets = snapped_positions(
+            hex,
+            graph,
+            query,
+            &self.on_crease,
+            &self.moved,
+            chain,
+            &path,
+        );
+        let ends = [path[0], path[path.len() - 1]];
         // The ends of a wide path are an edge length from the chain's
         // corners, and sliding them there along the other creases chamfers
         // those (nut at 57K tets: 1.03% -> 1.19%): they stay.
         if width > TUBE {
-            let ends = [path[0], path[path.len() - 1]];
             targets.retain(|(v, _)| !ends.contains(v));
         }
         let mut nearby: Vec<usize> = tube
@@ -325,16 +442,21 @@ pub fn snap_to_creases(hex: &mut HexMesh, surface: &Surface) -> CreaseSnapping {
             .collect();
         nearby.sort_unstable();
         nearby.dedup();
-        let before = local_distance(hex, &graph.quads, &nearby, chain, &query);
+        let before = local_distance(hex, &graph.quads, &nearby, chain, query);
         let mut snapped = Vec::new();
         let movable = !targets.is_empty();
         for (v, x) in targets {
-            if safe_move(hex, &hexes_at, v, x) {
+            let floor = if ends.contains(&v) {
+                end_floor
+            } else {
+                SNAP_FLOOR
+            };
+            if safe_move(hex, &self.hexes_at, v, x, floor) {
                 snapped.push((v, hex.positions[v]));
                 hex.positions[v] = x;
             }
         }
-        let after = local_distance(hex, &graph.quads, &nearby, chain, &query);
+        let after = local_distance(hex, &graph.quads, &nearby, chain, query);
         // A path of the wide tube moves vertices up to an edge length and
         // fixes them on the crease, which holds padding and smoothing back
         // there; it pays only where the boundary comes markedly nearer.
@@ -344,26 +466,19 @@ pub fn snap_to_creases(hex: &mut HexMesh, surface: &Surface) -> CreaseSnapping {
             before.0
         };
         if !snapped.is_empty() && after.0 <= largest && after.1 < before.1 {
-            moved.extend(snapped.iter().map(|s| s.0));
-            report.snapped += 1;
-        } else {
-            let why = &mut report.left_because;
-            match (movable, snapped.is_empty()) {
-                (false, _) => why.no_movable_vertex += 1,
-                (true, true) => why.unsafe_moves += 1,
-                (true, false) => why.not_nearer += 1,
-            }
-            for (v, x) in snapped {
-                hex.positions[v] = x;
-            }
-            report.left += 1;
-            if report.worst_left.is_none_or(|w| before.0 > w.0) {
-                report.worst_left = Some((before.0, chain[0], chain[chain.len() - 1]));
-            }
+            self.moved.extend(snapped.iter().map(|s| s.0));
+            return Outcome::Snapped;
         }
+        let why = match (movable, snapped.is_empty()) {
+            (false, _) => Why::NoMovableVertex,
+            (true, true) => Why::UnsafeMoves,
+            (true, false) => Why::NotNearer,
+        };
+        for (v, x) in snapped {
+            hex.positions[v] = x;
+        }
+        Outcome::Left(why, before.0)
     }
-    report.moved_vertices = moved.len();
-    report
 }
 
 /// The vertex of `tube` a path to the chain's end `p` starts from: the
@@ -496,13 +611,13 @@ fn snapped_positions(
 }
 
 /// Whether moving vertex `v` to `x` leaves every hex around it at or above
-/// the smaller of its scaled Jacobian before and [`SNAP_FLOOR`].
-fn safe_move(hex: &HexMesh, hexes_at: &[Vec<usize>], v: usize, x: Vec3) -> bool {
+/// the smaller of its scaled Jacobian before and `floor`.
+fn safe_move(hex: &HexMesh, hexes_at: &[Vec<usize>], v: usize, x: Vec3, floor: f64) -> bool {
     hexes_at[v].iter().all(|&h| {
         let cell = hex.hexes[h];
         let before = hex_scaled_jacobian(&cell.map(|u| hex.positions[u]));
         let after = hex_scaled_jacobian(&cell.map(|u| if u == v { x } else { hex.positions[u] }));
-        after >= before.min(SNAP_FLOOR)
+        after >= before.min(floor)
     })
 }
 
@@ -652,6 +767,57 @@ mod tests {
             "{} from {cut}",
             largest(&hex)
         );
+    }
+
+    /// The roof of [`roof`] with its ridge at x = 1.75, a quarter edge from
+    /// the grid column at x = 2.
+    fn near_roof(x: f64) -> f64 {
+        2.0 - 0.4 * (x - 1.75).abs()
+    }
+
+    /// A roofed block only 0.24 deep, its ridge a quarter edge from the grid
+    /// column at x = 2. Its y edges are 0.06 long, so moving a vertex 0.25
+    /// onto the ridge or to the ridge's corner while its neighbour along y
+    /// stays shears a hex below [`SNAP_FLOOR`]: the ridge and the gable's
+    /// top edges either side of its corner at y = 0 are left cut across, the
+    /// first of those the worst (rocker's web: a crease whose path ends
+    /// half an edge from its corner). The retry takes that path's end to the
+    /// corner, down to [`FAR_SNAP_FLOOR`].
+    #[test]
+    fn the_retry_takes_the_end_of_the_worst_left_crease_to_its_corner() {
+        let (raw, surface) = block_under(near_roof, 1.75, 0.24);
+        let corner = Vec3::new(1.75, 0.0, 2.0);
+
+        let mut hex = raw.clone();
+        let s = snap_to_creases(&mut hex, &surface);
+        assert_eq!((s.left, s.left_because.unsafe_moves), (3, 3), "{s:?}");
+        assert!(!s.far_snapped);
+        assert_eq!(hex.positions, raw.positions, "a crease left moves nothing");
+        let (distance, from, to) = s.worst_left.expect("a worst left crease");
+        assert_eq!((from, to), (Vec3::new(0.0, 0.0, near_roof(0.0)), corner));
+
+        // Not beyond the distance given: the same as without the retry.
+        let mut hex = raw.clone();
+        let near = snap_to_creases_reaching(&mut hex, &surface, distance);
+        assert_eq!(near, s);
+        assert_eq!(hex.positions, raw.positions);
+
+        let mut hex = raw.clone();
+        let far = snap_to_creases_reaching(&mut hex, &surface, 0.5 * distance);
+        assert!(far.far_snapped, "{far:?}");
+        assert_eq!(far.moved_vertices, 1, "{far:?}");
+        let moved: Vec<(Vec3, Vec3)> = raw
+            .positions
+            .iter()
+            .zip(&hex.positions)
+            .filter(|(a, b)| a != b)
+            .map(|(a, b)| (*a, *b))
+            .collect();
+        assert_eq!(moved, [(Vec3::new(2.0, 0.0, near_roof(2.0)), corner)]);
+        let worst = min_sj(&hex);
+        assert!((FAR_SNAP_FLOOR..SNAP_FLOOR).contains(&worst), "{worst}");
+        // The first pass's figures stay as they were.
+        assert_eq!((far.left, far.worst_left), (s.left, s.worst_left));
     }
 
     #[test]

@@ -32,13 +32,13 @@ mod tests;
 pub mod worst_hex;
 
 pub use chord_balance::{ChordBalance, balance_chords};
-pub use crease_snapping::{CreaseSnapping, snap_to_creases};
+pub use crease_snapping::{CreaseSnapping, snap_to_creases, snap_to_creases_reaching};
 pub use local_padding::quads_to_pad;
 pub use padding::{DEFAULT_DEPTH, Padding, pad, pad_quads};
 pub use smoothing::{CREASE_GAP, SmoothOptions, Smoothing, smooth};
 pub use stage::{
-    GOOD_MEAN, ImproveOptions, Improved, PARAMETERS, PadAndSmooth, PadMode, figures,
-    figures_of_section, improve,
+    GOOD_MEAN, HAUSDORFF_TARGET, ImproveOptions, Improved, PARAMETERS, PadAndSmooth, PadMode,
+    figures, figures_of_section, improve,
 };
 pub use surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
 pub use worst_hex::{Ascent, AscentOptions, RAISE_BELOW, raise_minimum};

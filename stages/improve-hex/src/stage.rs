@@ -18,6 +18,9 @@
 //! Before all that, `crease_snapping` puts hex edges on the input creases
 //! the extracted boundary cuts across; when the best candidate's worst hex
 //! then misses the target, the candidates of the unsnapped mesh compete too.
+//! When the written mesh then misses the Hausdorff target, the mesh whose
+//! snap also takes the worst left crease's path end to its corner competes
+//! (`reach_corners`, [`Start::reach_corners`]).
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -37,7 +40,7 @@ use polycube_pipeline::{
 use serde_json::{Value, json};
 
 use crate::chord_balance::{ChordBalance, balance_chords};
-use crate::crease_snapping::{CreaseSnapping, snap_to_creases};
+use crate::crease_snapping::{CreaseSnapping, snap_to_creases, snap_to_creases_reaching};
 use crate::local_padding::quads_to_pad;
 use crate::padding::{DEFAULT_DEPTH, pad, pad_quads};
 use crate::smoothing::{RELEASE_BELOW, SmoothOptions, Smoothing, release_flat, smooth};
@@ -45,7 +48,7 @@ use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
 use crate::worst_hex::{Ascent, AscentOptions, raise_minimum};
 
 /// The parameters `improve_hex` reads.
-pub const PARAMETERS: [ParamSpec; 11] = [
+pub const PARAMETERS: [ParamSpec; 12] = [
     ParamSpec::new(
         "enabled",
         ParamType::Bool,
@@ -63,6 +66,12 @@ pub const PARAMETERS: [ParamSpec; 11] = [
         ParamType::Bool,
         "true",
         "put hex edges on the input creases the extracted boundary cuts across",
+    ),
+    ParamSpec::new(
+        "reach_corners",
+        ParamType::Bool,
+        "true",
+        "where the boundary misses the 1% Hausdorff target, also try the snap that takes the worst left crease's path end to its corner",
     ),
     ParamSpec::new(
         "smooth",
@@ -134,6 +143,9 @@ pub struct ImproveOptions {
     /// Snap hex edges onto the input creases the raw boundary cuts across
     /// ([`snap_to_creases`]).
     pub snap_creases: bool,
+    /// Where the written boundary misses [`HAUSDORFF_TARGET`], also try the
+    /// mesh of [`snap_to_creases_reaching`] and keep it when it is better.
+    pub reach_corners: bool,
     /// Smooth (else padding only).
     pub smooth: bool,
     /// Inward offset of the old boundary, in mean boundary edge lengths.
@@ -155,6 +167,7 @@ impl Default for ImproveOptions {
         ImproveOptions {
             pad: PadMode::WhereItHelps,
             snap_creases: true,
+            reach_corners: true,
             smooth: true,
             depth: DEFAULT_DEPTH,
             feature_angle_deg: DEFAULT_FEATURE_ANGLE,
@@ -183,6 +196,7 @@ impl ImproveOptions {
         let o = ImproveOptions {
             pad,
             snap_creases: params.bool("snap_creases", d.snap_creases)?,
+            reach_corners: params.bool("reach_corners", d.reach_corners)?,
             smooth: params.bool("smooth", d.smooth)?,
             depth: params.f64("depth", d.depth)?,
             feature_angle_deg: params.f64("feature_angle", d.feature_angle_deg)?,
@@ -330,7 +344,13 @@ fn smoothing_json(s: &Smoothing, diagonal: f64) -> Value {
     })
 }
 
-fn snapping_json(s: &CreaseSnapping, enabled: bool, kept: bool, diagonal: f64) -> Value {
+fn snapping_json(
+    s: &CreaseSnapping,
+    enabled: bool,
+    kept: bool,
+    far: &FarSnap,
+    diagonal: f64,
+) -> Value {
     let why = &s.left_because;
     let point = |p: &polycube_mesh::Vec3| json!([p.x, p.y, p.z]);
     json!({
@@ -352,6 +372,16 @@ fn snapping_json(s: &CreaseSnapping, enabled: bool, kept: bool, diagonal: f64) -
             "to": point(&to),
         })),
         "moved_vertices": s.moved_vertices,
+        "reach_corners": {
+            "tried": far.tried,
+            "snapped": far.snapped,
+            "kept": far.kept,
+            "hausdorff_rel": if far.snapped {
+                json!([finite(far.hausdorff_rel[0]), finite(far.hausdorff_rel[1])])
+            } else {
+                Value::Null
+            },
+        },
     })
 }
 
@@ -380,6 +410,23 @@ impl Candidate {
     fn key(&self, target: f64) -> (u8, f64) {
         choice_key(self.min, self.mean, target)
     }
+
+    /// The layer it got.
+    fn layer(&self) -> LayerKind {
+        match &self.padding {
+            Value::Null => LayerKind::None,
+            p if p["local"] == json!(true) => LayerKind::Local,
+            _ => LayerKind::Whole,
+        }
+    }
+}
+
+/// Which boundary layer a candidate got.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LayerKind {
+    None,
+    Local,
+    Whole,
 }
 
 /// The boundary layer a candidate gets.
@@ -524,13 +571,16 @@ fn with_whole_if_needed<'a>(
 }
 
 /// The candidates of `raw` (see the module comment), the best of them and
-/// what each reached (the report's `candidates`).
+/// what each reached (the report's `candidates`); with `only`, the
+/// candidate of that layer alone (a local one where `raw` has a part of the
+/// boundary to pad, else all).
 fn best_candidate(
     raw: &HexMesh,
     raw_min: f64,
     surface: &Surface,
     diagonal: f64,
     options: &ImproveOptions,
+    only: Option<LayerKind>,
     cancelled: &(dyn Fn() -> Result<(), StageError> + Sync),
 ) -> Result<(Candidate, serde_json::Map<String, Value>), StageError> {
     let build_with = |layer: Layer, cancelled: &dyn Fn() -> Result<(), StageError>| {
@@ -543,11 +593,13 @@ fn best_candidate(
     // Otherwise all may be needed, so they are built side by side.
     let boundary_quads;
     let local;
-    let candidates: Vec<Candidate> = match options.pad {
-        PadMode::Never => vec![build(Layer::None)?],
-        PadMode::Always => vec![build(Layer::Whole)?],
-        PadMode::WhereItHelps if raw_min >= options.smoothing.target => vec![build(Layer::None)?],
-        PadMode::WhereItHelps => {
+    let candidates: Vec<Candidate> = match (options.pad, only) {
+        (PadMode::Never, _) | (_, Some(LayerKind::None)) => vec![build(Layer::None)?],
+        (PadMode::Always, _) | (_, Some(LayerKind::Whole)) => vec![build(Layer::Whole)?],
+        (PadMode::WhereItHelps, None) if raw_min >= options.smoothing.target => {
+            vec![build(Layer::None)?]
+        }
+        (PadMode::WhereItHelps, _) => {
             boundary_quads = hex_boundary(raw).quads;
             let poor: Vec<bool> = hex_quality(raw)
                 .scaled_jacobian
@@ -560,6 +612,9 @@ fn best_candidate(
             // 0.59 against 0.81, mean 0.73 against 0.94).
             match &local {
                 None => side_by_side(&[Layer::None, Layer::Whole], &build)?,
+                Some(selected) if only == Some(LayerKind::Local) => {
+                    vec![build(Layer::Local(&boundary_quads, selected))?]
+                }
                 Some(selected) => {
                     let local = Layer::Local(&boundary_quads, selected);
                     with_whole_if_needed(&build_with, local, options.smoothing.target, cancelled)?
@@ -569,10 +624,10 @@ fn best_candidate(
     };
     let mut tried = serde_json::Map::new();
     for c in &candidates {
-        let name = match &c.padding {
-            Value::Null => "unpadded",
-            p if p["local"] == json!(true) => "locally_padded",
-            _ => "padded",
+        let name = match c.layer() {
+            LayerKind::None => "unpadded",
+            LayerKind::Local => "locally_padded",
+            LayerKind::Whole => "padded",
         };
         tried.insert(format!("{name}_min_scaled_jacobian"), finite(c.min));
         tried.insert(format!("{name}_mean_scaled_jacobian"), finite(c.mean));
@@ -697,6 +752,207 @@ fn raw_figures(state: &PipelineState, raw: &HexMesh) -> (Value, f64) {
     (figures(&q), q.scaled_jacobian.min)
 }
 
+/// What [`improve`] starts every mesh from.
+struct Start<'a> {
+    state: &'a PipelineState,
+    raw: &'a HexMesh,
+    raw_min: f64,
+    surface: &'a Surface,
+    diagonal: f64,
+    options: &'a ImproveOptions,
+    cancelled: &'a (dyn Fn() -> Result<(), StageError> + Sync),
+}
+
+/// Seconds spent, as the section's `time_s` gives them.
+#[derive(Debug, Default)]
+struct Times {
+    snapping: f64,
+    improve: f64,
+    report: f64,
+}
+
+/// A mesh [`improve`] may write: how it was made, its `hex` section and
+/// quality report, and the snap it started from.
+struct Written {
+    outcome: Outcome,
+    section: Value,
+    quality: QualityReport,
+    snapping: CreaseSnapping,
+}
+
+/// What [`Start::improve_snapped`] made of one start.
+struct Outcome {
+    best: Candidate,
+    tried: serde_json::Map<String, Value>,
+    snap_kept: bool,
+    release: Value,
+    chord_balance: Value,
+}
+
+impl Start<'_> {
+    /// The mesh made from `raw` snapped as `snapping` says (`snapped`: the
+    /// snapped mesh, none when the snap moved nothing), measured;
+    /// `only` as in [`best_candidate`].
+    fn written(
+        &self,
+        snapping: CreaseSnapping,
+        snapped: Option<&HexMesh>,
+        only: Option<LayerKind>,
+        times: &mut Times,
+    ) -> Result<Written, StageError> {
+        let start = Instant::now();
+        let outcome = self.improve_snapped(snapped, only)?;
+        times.improve += start.elapsed().as_secs_f64();
+        (self.cancelled)()?;
+        let start = Instant::now();
+        let input = self.state.mesh.mesh();
+        let (section, quality) = hex_section(
+            &outcome.best.hex,
+            input,
+            self.state.report.get("extraction"),
+        );
+        times.report += start.elapsed().as_secs_f64();
+        Ok(Written {
+            outcome,
+            section,
+            quality,
+            snapping,
+        })
+    }
+
+    /// The best candidate of the snapped mesh (or of `raw` without one), the
+    /// unsnapped mesh's competing when the snapped one misses the target,
+    /// then the release and the chord balance.
+    fn improve_snapped(
+        &self,
+        snapped: Option<&HexMesh>,
+        only: Option<LayerKind>,
+    ) -> Result<Outcome, StageError> {
+        let (raw, raw_min, surface, diagonal) =
+            (self.raw, self.raw_min, self.surface, self.diagonal);
+        let (options, cancelled) = (self.options, self.cancelled);
+        let input = self.state.mesh.mesh();
+        let (mut best, mut tried) = match snapped {
+            Some(mesh) => {
+                let min = min_scaled_jacobian(mesh);
+                best_candidate(mesh, min, surface, diagonal, options, only, cancelled)?
+            }
+            None => best_candidate(raw, raw_min, surface, diagonal, options, only, cancelled)?,
+        };
+        // The snap fixes vertices on creases, and those can hold the layer
+        // and the ascent back elsewhere (rocker at 57K tets: 0.30 against
+        // 0.38); when the worst hex misses the target, the extracted mesh
+        // competes too.
+        let target = options.smoothing.target;
+        let mut snap_kept = snapped.is_some();
+        if snap_kept && best.min < target {
+            let (unsnapped, _) =
+                best_candidate(raw, raw_min, surface, diagonal, options, only, cancelled)?;
+            tried.insert(
+                "without_snapping_min_scaled_jacobian".into(),
+                finite(unsnapped.min),
+            );
+            if unsnapped.key(target) > best.key(target) {
+                best = unsnapped;
+                snap_kept = false;
+            }
+        }
+        let release = release_and_raise(&mut best, input, surface, diagonal, options, cancelled)?;
+        let chord_balance = balance_if_off(&mut best, input, surface, diagonal, options);
+        Ok(Outcome {
+            best,
+            tried,
+            snap_kept,
+            release,
+            chord_balance,
+        })
+    }
+
+    /// Where `written`'s boundary is farther off the input than the
+    /// Hausdorff target and a crease left cut across is off by more, the
+    /// mesh whose snap takes that crease's path end to its corner
+    /// ([`snap_to_creases_reaching`]) competes; it replaces `written` when
+    /// [`far_is_better`]. The candidates' figures get its own either way.
+    fn reach_corners(
+        &self,
+        written: &mut Written,
+        times: &mut Times,
+    ) -> Result<FarSnap, StageError> {
+        let options = self.options;
+        let beyond = HAUSDORFF_TARGET * self.diagonal;
+        let mut far = FarSnap::default();
+        if !(options.snap_creases
+            && options.reach_corners
+            && written.quality.hausdorff_relative() > HAUSDORFF_TARGET
+            && written.snapping.worst_left.is_some_and(|w| w.0 > beyond))
+        {
+            return Ok(far);
+        }
+        let start = Instant::now();
+        let mut mesh = self.raw.clone();
+        let reaching = snap_to_creases_reaching(&mut mesh, self.surface, beyond);
+        times.snapping += start.elapsed().as_secs_f64();
+        far.tried = true;
+        far.snapped = reaching.far_snapped;
+        if !reaching.far_snapped {
+            return Ok(far);
+        }
+        // The snap moves the vertices along one crease; only the layer that
+        // won without it is tried with it (the quality bench's two rocker
+        // rows: 2.8 s of CPU instead of 3.4, the same meshes).
+        let layer = written.outcome.best.layer();
+        let mut other = self.written(reaching, Some(&mesh), Some(layer), times)?;
+        far.hausdorff_rel = [
+            written.quality.hausdorff_relative(),
+            other.quality.hausdorff_relative(),
+        ];
+        far.kept = far_is_better(&written.quality, &other.quality, options.smoothing.target);
+        let mut tried = std::mem::take(&mut written.outcome.tried);
+        let sj = &other.quality.scaled_jacobian;
+        for (key, value) in [("min", sj.min), ("mean", sj.mean)] {
+            tried.insert(
+                format!("reaching_corners_{key}_scaled_jacobian"),
+                finite(value),
+            );
+        }
+        if far.kept {
+            std::mem::swap(written, &mut other);
+        }
+        written.outcome.tried = tried;
+        Ok(far)
+    }
+}
+
+/// The Hausdorff distance of the written mesh issue 11 asks for, a fraction
+/// of the bounding-box diagonal (the verdict allows twice as much).
+pub const HAUSDORFF_TARGET: f64 = 0.01;
+
+/// Whether the retry that snaps the worst crease's ends to its corners was
+/// made, moved anything, was kept, and the Hausdorff distance of the
+/// written mesh without and with it.
+#[derive(Debug, Default)]
+struct FarSnap {
+    tried: bool,
+    snapped: bool,
+    kept: bool,
+    hausdorff_rel: [f64; 2],
+}
+
+/// Whether the mesh of the far snap (`far`) beats the usual one (`near`):
+/// it must bring the Hausdorff distance within [`HAUSDORFF_TARGET`], which
+/// `near` misses, and reach every quality target `near` reaches
+/// ([`choice_key`]). Its worst hex may be lower where both reach the same
+/// targets (rocker at 1974 hexes: 0.309 against 0.320, 0.92% against 1.21%);
+/// a mesh whose distance is within the target never gets here (block keeps
+/// its 0.559).
+fn far_is_better(near: &QualityReport, far: &QualityReport, target: f64) -> bool {
+    let reached =
+        |q: &QualityReport| choice_key(q.scaled_jacobian.min, q.scaled_jacobian.mean, target).0;
+    near.hausdorff_relative() > HAUSDORFF_TARGET
+        && far.hausdorff_relative() <= HAUSDORFF_TARGET
+        && reached(far) >= reached(near)
+}
+
 /// Pads and smooths `raw` against the input of `state` (see the module
 /// comment for when it pads); the final mesh and its sections.
 pub fn improve(
@@ -706,9 +962,10 @@ pub fn improve(
     cancelled: &(dyn Fn() -> Result<(), StageError> + Sync),
 ) -> Result<Improved, StageError> {
     let input = state.mesh.mesh();
+    let mut times = Times::default();
     let start = Instant::now();
     let (raw_figures, raw_min) = raw_figures(state, raw);
-    let mut t_report = start.elapsed().as_secs_f64();
+    times.report = start.elapsed().as_secs_f64();
     cancelled()?;
     let surface = Surface::of_input(input, options.feature_angle_deg);
     let diagonal = bounding_box_diagonal(input);
@@ -721,54 +978,39 @@ pub fn improve(
         snapping = snap_to_creases(&mut mesh, &surface);
         snapped = (snapping.moved_vertices > 0).then_some(mesh);
     }
-    let t_snapping = start.elapsed().as_secs_f64();
-    let start = Instant::now();
+    times.snapping = start.elapsed().as_secs_f64();
     cancelled()?;
-    let (mut best, mut tried) = match &snapped {
-        Some(mesh) => {
-            let min = min_scaled_jacobian(mesh);
-            best_candidate(mesh, min, &surface, diagonal, options, cancelled)?
-        }
-        None => best_candidate(raw, raw_min, &surface, diagonal, options, cancelled)?,
+    let from = Start {
+        state,
+        raw,
+        raw_min,
+        surface: &surface,
+        diagonal,
+        options,
+        cancelled,
     };
-    // The snap fixes vertices on creases, and those can hold the layer and
-    // the ascent back elsewhere (rocker at 57K tets: 0.30 against 0.38);
-    // when the worst hex misses the target, the extracted mesh competes too.
-    let target = options.smoothing.target;
-    let mut snap_kept = snapped.is_some();
-    if snap_kept && best.min < target {
-        let (unsnapped, _) = best_candidate(raw, raw_min, &surface, diagonal, options, cancelled)?;
-        tried.insert(
-            "without_snapping_min_scaled_jacobian".into(),
-            finite(unsnapped.min),
-        );
-        if unsnapped.key(target) > best.key(target) {
-            best = unsnapped;
-            snap_kept = false;
-        }
-    }
-    let release = release_and_raise(&mut best, input, &surface, diagonal, options, cancelled)?;
-    let chord_balance = balance_if_off(&mut best, input, &surface, diagonal, options);
-    let t_improve = start.elapsed().as_secs_f64();
-    cancelled()?;
-
-    let start = Instant::now();
-    let (hex_section, final_quality) =
-        hex_section(&best.hex, input, state.report.get("extraction"));
-    t_report += start.elapsed().as_secs_f64();
+    let mut written = from.written(snapping, snapped.as_ref(), None, &mut times)?;
+    let far = from.reach_corners(&mut written, &mut times)?;
+    let Written {
+        outcome,
+        section: hex_section,
+        quality,
+        snapping,
+    } = written;
+    let best = outcome.best;
     let section = json!({
         "enabled": true,
         "padded": !best.padding.is_null(),
         "smoothed": options.smooth,
         "raw": raw_figures,
-        "final": figures(&final_quality),
-        "crease_snapping": snapping_json(&snapping, options.snap_creases, snap_kept, diagonal),
-        "candidates": tried,
+        "final": figures(&quality),
+        "crease_snapping": snapping_json(&snapping, options.snap_creases, outcome.snap_kept, &far, diagonal),
+        "candidates": outcome.tried,
         "padding": best.padding,
         "smoothing": best.smoothing,
         "worst_hex_ascent": best.ascent,
-        "release": release,
-        "chord_balance": chord_balance,
+        "release": outcome.release,
+        "chord_balance": outcome.chord_balance,
         "parameters": {
             "pad": match options.pad {
                 PadMode::Never => "false",
@@ -776,6 +1018,7 @@ pub fn improve(
                 PadMode::Always => "always",
             },
             "snap_creases": options.snap_creases,
+            "reach_corners": options.reach_corners,
             "depth": options.depth,
             "iterations": options.smoothing.iterations,
             "raise_rounds": options.ascent.rounds,
@@ -785,8 +1028,12 @@ pub fn improve(
             "feature_angle": options.feature_angle_deg,
             "volume_slack": options.volume_slack,
         },
-        "histogram": histogram_json(&final_quality.quality),
-        "time_s": {"crease_snapping": t_snapping, "padding_and_smoothing": t_improve, "quality_report": t_report},
+        "histogram": histogram_json(&quality.quality),
+        "time_s": {
+            "crease_snapping": times.snapping,
+            "padding_and_smoothing": times.improve,
+            "quality_report": times.report,
+        },
     });
     Ok(Improved {
         hex: best.hex,

@@ -11,7 +11,9 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-use polycube_improve_hex::{DEFAULT_FEATURE_ANGLE, GOOD_MEAN, Surface, SurfaceQuery};
+use polycube_improve_hex::{
+    DEFAULT_FEATURE_ANGLE, GOOD_MEAN, HAUSDORFF_TARGET, Surface, SurfaceQuery,
+};
 use polycube_pipeline::{
     Params, PipelineState, Progress, RunContext, StageCache, StageError, StageKind, run_stage,
 };
@@ -284,7 +286,8 @@ fn the_hollow_box_is_padded_around_its_void_only() {
 /// The coarse rocker (robustPolycube's 1329 hexes): neither the unpadded nor
 /// the local candidate reaches both targets, so the whole layer is tried
 /// too. Its worst hex is better, but the local one's reaches the target
-/// too, so the mean, the target both miss, decides: the local layer's wins.
+/// too, so the mean, the target both miss, decides: the local layer's wins,
+/// and with the far snap (see below) it is written.
 #[test]
 fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
     let Some((_, state)) = extracted_with("rocker", &Params::from_pairs([("hexes", "1329")]))
@@ -306,9 +309,16 @@ fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
     assert!(whole.0 > local.0 && local.0 >= 0.3, "{tried}");
     assert!(local.1 > whole.1 && local.1 < GOOD_MEAN, "{tried}");
     assert_eq!(section["padding"]["local"], true);
+    // The boundary is 1.21% off the input, past the Hausdorff target, and
+    // the snap reaching the web's corner brings it within (0.92%); the
+    // local layer is the one tried with it, and that mesh is written.
+    let reach = &section["crease_snapping"]["reach_corners"];
+    assert_eq!(reach["kept"], true, "{reach}");
+    let reached = f(&tried["reaching_corners_mean_scaled_jacobian"]);
+    assert!((local.1 - reached).abs() < 0.01, "{tried}");
     // The report sums the mean again in its own order.
     let kept = f(&section["final"]["mean_scaled_jacobian"]);
-    assert!((kept - local.1).abs() < 1e-12, "{kept} against {}", local.1);
+    assert!((kept - reached).abs() < 1e-12, "{kept} against {reached}");
 }
 
 /// The nut: its hexagon maps to the polycube's square, so two of its
@@ -402,6 +412,53 @@ fn the_report_says_why_creases_were_left_and_which_is_worst() {
         snapping["left_because"]["no_movable_vertex"], snapping["left"],
         "{snapping}"
     );
+}
+
+/// Rocker: with its web's top edge left cut across (see above), the
+/// written boundary is 1.01% of the diagonal off the input, past the
+/// Hausdorff target. So the mesh whose snap takes that edge's path end to
+/// its corner on the boss competes, and wins: within the target, every hex
+/// still above 0.3 and the mean above [`GOOD_MEAN`]. The nut's boundary is
+/// within the target with the usual snap, so nothing more is tried there.
+#[test]
+fn a_crease_left_beyond_the_hausdorff_target_gets_its_corner_when_that_meets_it() {
+    let Some((mesh, rocker)) = extracted("rocker") else {
+        return;
+    };
+    let improved = run(StageKind::ImproveHex, &rocker, &Params::default()).unwrap();
+    let section = &improved.report["improve_hex"];
+    let reach = &section["crease_snapping"]["reach_corners"];
+    assert_eq!(
+        (&reach["tried"], &reach["snapped"], &reach["kept"]),
+        (
+            &serde_json::json!(true),
+            &serde_json::json!(true),
+            &serde_json::json!(true)
+        ),
+        "{reach}"
+    );
+    let [without, with] = [0, 1].map(|i| f(&reach["hausdorff_rel"][i]));
+    assert!(
+        without > HAUSDORFF_TARGET && with <= HAUSDORFF_TARGET,
+        "{reach}"
+    );
+    let hex = &improved.report["hex"];
+    assert_eq!(f(&hex["hausdorff_rel"]), with);
+    assert!(f(&hex["min_scaled_jacobian"]) >= 0.3, "{hex}");
+    assert!(f(&hex["mean_scaled_jacobian"]) >= GOOD_MEAN, "{hex}");
+    assert_hex_describes_the_final_mesh(&improved, mesh.mesh());
+
+    let Some((_, nut)) = extracted("nut") else {
+        return;
+    };
+    let improved = run(StageKind::ImproveHex, &nut, &Params::default()).unwrap();
+    let snapping = &improved.report["improve_hex"]["crease_snapping"];
+    assert!(
+        f(&snapping["worst_left"]["distance_rel"]) > HAUSDORFF_TARGET,
+        "{snapping}"
+    );
+    assert!(f(&improved.report["hex"]["hausdorff_rel"]) <= HAUSDORFF_TARGET);
+    assert_eq!(snapping["reach_corners"]["tried"], false, "{snapping}");
 }
 
 /// When the snapped mesh's worst hex misses the target, the extracted mesh
