@@ -41,4 +41,4 @@ pub use stage::{
     figures, figures_of_section, improve,
 };
 pub use surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
-pub use worst_hex::{Ascent, AscentOptions, RAISE_BELOW, raise_minimum};
+pub use worst_hex::{Ascent, AscentOptions, RAISE_BELOW, VolumeGuard, raise_mean, raise_minimum};

@@ -20,7 +20,9 @@
 //! then misses the target, the candidates of the unsnapped mesh compete too.
 //! When the written mesh then misses the Hausdorff target, the mesh whose
 //! snap also takes the worst left crease's path end to its corner competes
-//! (`reach_corners`, [`Start::reach_corners`]).
+//! (`reach_corners`). Last, on the mesh chosen,
+//! the mean ascent where its mean misses [`GOOD_MEAN`] ([`raise_mean`]) and
+//! the chord balance where its volume is off.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -45,10 +47,16 @@ use crate::local_padding::quads_to_pad;
 use crate::padding::{DEFAULT_DEPTH, pad, pad_quads};
 use crate::smoothing::{RELEASE_BELOW, SmoothOptions, Smoothing, release_flat, smooth};
 use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
-use crate::worst_hex::{Ascent, AscentOptions, raise_minimum};
+use crate::worst_hex::{Ascent, AscentOptions, VolumeGuard, raise_mean, raise_minimum};
+
+/// Default most rounds of the mean ascent. Rocker at 1974 hexes: 0.909 ->
+/// 0.934, 0.937, 0.939 and 0.941 after 4, 6, 8 and 12 rounds, for 0.15,
+/// 0.30, 0.29 and 0.46 s more in all (nut at 312 hexes: 0.923 -> 0.942,
+/// 0.943, 0.944, 0.945); six reach [`GOOD_MEAN`] on both with room.
+pub const DEFAULT_MEAN_ROUNDS: usize = 6;
 
 /// The parameters `improve_hex` reads.
-pub const PARAMETERS: [ParamSpec; 12] = [
+pub const PARAMETERS: [ParamSpec; 13] = [
     ParamSpec::new(
         "enabled",
         ParamType::Bool,
@@ -96,6 +104,12 @@ pub const PARAMETERS: [ParamSpec; 12] = [
         ParamType::Float,
         "0.6",
         "scaled Jacobian below which the ascent moves a hex's vertices, in (0, 1]",
+    ),
+    ParamSpec::new(
+        "mean_rounds",
+        ParamType::Unsigned,
+        "6",
+        "most rounds of the mean ascent on a mesh whose mean scaled Jacobian is below 0.93; 0: none",
     ),
     ParamSpec::new(
         "depth",
@@ -157,6 +171,9 @@ pub struct ImproveOptions {
     pub smoothing: SmoothOptions,
     /// The worst-hex ascent after smoothing ([`raise_minimum`]; 0 rounds: none).
     pub ascent: AscentOptions,
+    /// Most rounds of the mean ascent ([`raise_mean`]) on a chosen mesh
+    /// whose mean is below [`GOOD_MEAN`]; 0: none.
+    pub mean_rounds: usize,
     /// The volume error (a fraction of the input's) above which the
     /// boundary's chords are balanced ([`balance_chords`]); 1: never.
     pub volume_slack: f64,
@@ -173,6 +190,7 @@ impl Default for ImproveOptions {
             feature_angle_deg: DEFAULT_FEATURE_ANGLE,
             smoothing: SmoothOptions::default(),
             ascent: AscentOptions::default(),
+            mean_rounds: DEFAULT_MEAN_ROUNDS,
             volume_slack: DEFAULT_VOLUME_SLACK,
         }
     }
@@ -210,6 +228,7 @@ impl ImproveOptions {
                 below: params.f64("raise_below", d.ascent.below)?,
                 ..d.ascent
             },
+            mean_rounds: params.usize("mean_rounds", d.mean_rounds)?,
             volume_slack: params.f64("volume_slack", d.volume_slack)?,
         };
         if !(o.depth > 0.0 && o.depth < 1.0) {
@@ -687,6 +706,59 @@ fn release_and_raise(
     Ok(release)
 }
 
+/// The volume of `hex` over `input` (the input's volume).
+fn volume_ratio(hex: &HexMesh, input: f64) -> f64 {
+    (0..hex.hexes.len())
+        .map(|h| hex_volume(&hex.hexes[h].map(|v| hex.positions[v])))
+        .sum::<f64>()
+        / input
+}
+
+/// When the chosen mesh's mean scaled Jacobian is below [`GOOD_MEAN`], the
+/// mean ascent ([`raise_mean`], `options.mean_rounds` rounds at most) on
+/// it, its volume held within `options.volume_slack` of the input's or, if
+/// it is off by more, no further off; the report's `mean_ascent` section
+/// (null when it did not run).
+fn raise_mean_if_low(
+    best: &mut Candidate,
+    input: &polycube_mesh::TetMesh,
+    surface: &Surface,
+    options: &ImproveOptions,
+    cancelled: &(dyn Fn() -> Result<(), StageError> + Sync),
+) -> Result<Value, StageError> {
+    best.mean = mean_scaled_jacobian(&best.hex);
+    if !options.smooth || options.mean_rounds == 0 || best.mean >= GOOD_MEAN {
+        return Ok(Value::Null);
+    }
+    let mean_options = AscentOptions {
+        rounds: options.mean_rounds,
+        ..options.ascent
+    };
+    // The chord balance after it corrects a volume off by more than the
+    // slack, so the ascent takes it no further than that.
+    let guard = VolumeGuard {
+        input: input.volume(),
+        slack: options.volume_slack,
+    };
+    let before = volume_ratio(&best.hex, guard.input);
+    let a = raise_mean(
+        &mut best.hex,
+        Some(surface),
+        &mean_options,
+        Some(guard),
+        cancelled,
+    )?;
+    best.min = a.min_scaled_jacobian[1];
+    best.mean = a.mean_scaled_jacobian[1];
+    Ok(json!({
+        "rounds": a.rounds,
+        "moves": a.moves,
+        "mean_scaled_jacobian": [finite(a.mean_scaled_jacobian[0]), finite(a.mean_scaled_jacobian[1])],
+        "min_scaled_jacobian": [finite(a.min_scaled_jacobian[0]), finite(a.min_scaled_jacobian[1])],
+        "volume_ratio": [finite(before), finite(volume_ratio(&best.hex, guard.input))],
+    }))
+}
+
 /// The volume error of the written mesh below which its boundary vertices
 /// stay on the input surface: half the verdict's tolerance.
 pub const DEFAULT_VOLUME_SLACK: f64 = 0.01;
@@ -701,12 +773,7 @@ fn balance_if_off(
     diagonal: f64,
     options: &ImproveOptions,
 ) -> Value {
-    let volume = |hex: &HexMesh| {
-        (0..hex.hexes.len())
-            .map(|h| hex_volume(&hex.hexes[h].map(|v| hex.positions[v])))
-            .sum::<f64>()
-            / input.volume()
-    };
+    let volume = |hex: &HexMesh| volume_ratio(hex, input.volume());
     let before = volume(&best.hex);
     // A slack of 1 turns the balance off, however far off the volume is.
     let applied = options.volume_slack < 1.0 && (before - 1.0).abs() > options.volume_slack;
@@ -771,13 +838,12 @@ struct Times {
     report: f64,
 }
 
-/// A mesh [`improve`] may write: how it was made, its `hex` section and
-/// quality report, and the snap it started from.
-struct Written {
+/// A mesh [`improve`] may write: how it was made, the snap it started
+/// from, and its `hex` section and quality report once measured.
+struct Chosen {
     outcome: Outcome,
-    section: Value,
-    quality: QualityReport,
     snapping: CreaseSnapping,
+    measured: Option<(Value, QualityReport)>,
 }
 
 /// What [`Start::improve_snapped`] made of one start.
@@ -786,43 +852,50 @@ struct Outcome {
     tried: serde_json::Map<String, Value>,
     snap_kept: bool,
     release: Value,
-    chord_balance: Value,
 }
 
 impl Start<'_> {
     /// The mesh made from `raw` snapped as `snapping` says (`snapped`: the
-    /// snapped mesh, none when the snap moved nothing), measured;
-    /// `only` as in [`best_candidate`].
-    fn written(
+    /// snapped mesh, none when the snap moved nothing); `only` as in
+    /// [`best_candidate`].
+    fn chosen(
         &self,
         snapping: CreaseSnapping,
         snapped: Option<&HexMesh>,
         only: Option<LayerKind>,
         times: &mut Times,
-    ) -> Result<Written, StageError> {
+    ) -> Result<Chosen, StageError> {
         let start = Instant::now();
         let outcome = self.improve_snapped(snapped, only)?;
         times.improve += start.elapsed().as_secs_f64();
         (self.cancelled)()?;
+        Ok(Chosen {
+            outcome,
+            snapping,
+            measured: None,
+        })
+    }
+
+    /// The `hex` section and quality report of `hex`.
+    fn measurement(&self, hex: &HexMesh, times: &mut Times) -> (Value, QualityReport) {
         let start = Instant::now();
         let input = self.state.mesh.mesh();
-        let (section, quality) = hex_section(
-            &outcome.best.hex,
-            input,
-            self.state.report.get("extraction"),
-        );
+        let measured = hex_section(hex, input, self.state.report.get("extraction"));
         times.report += start.elapsed().as_secs_f64();
-        Ok(Written {
-            outcome,
-            section,
-            quality,
-            snapping,
-        })
+        measured
+    }
+
+    /// `chosen`'s `hex` section and quality report, measured once.
+    fn measure<'c>(&self, chosen: &'c mut Chosen, times: &mut Times) -> &'c (Value, QualityReport) {
+        let hex = &chosen.outcome.best.hex;
+        chosen
+            .measured
+            .get_or_insert_with(|| self.measurement(hex, times))
     }
 
     /// The best candidate of the snapped mesh (or of `raw` without one), the
     /// unsnapped mesh's competing when the snapped one misses the target,
-    /// then the release and the chord balance.
+    /// then the release.
     fn improve_snapped(
         &self,
         snapped: Option<&HexMesh>,
@@ -858,33 +931,27 @@ impl Start<'_> {
             }
         }
         let release = release_and_raise(&mut best, input, surface, diagonal, options, cancelled)?;
-        let chord_balance = balance_if_off(&mut best, input, surface, diagonal, options);
         Ok(Outcome {
             best,
             tried,
             snap_kept,
             release,
-            chord_balance,
         })
     }
 
-    /// Where `written`'s boundary is farther off the input than the
+    /// Where `chosen`'s boundary is farther off the input than the
     /// Hausdorff target and a crease left cut across is off by more, the
     /// mesh whose snap takes that crease's path end to its corner
-    /// ([`snap_to_creases_reaching`]) competes; it replaces `written` when
+    /// ([`snap_to_creases_reaching`]) competes; it replaces `chosen` when
     /// [`far_is_better`]. The candidates' figures get its own either way.
-    fn reach_corners(
-        &self,
-        written: &mut Written,
-        times: &mut Times,
-    ) -> Result<FarSnap, StageError> {
+    fn reach_corners(&self, chosen: &mut Chosen, times: &mut Times) -> Result<FarSnap, StageError> {
         let options = self.options;
         let beyond = HAUSDORFF_TARGET * self.diagonal;
         let mut far = FarSnap::default();
         if !(options.snap_creases
             && options.reach_corners
-            && written.quality.hausdorff_relative() > HAUSDORFF_TARGET
-            && written.snapping.worst_left.is_some_and(|w| w.0 > beyond))
+            && chosen.snapping.worst_left.is_some_and(|w| w.0 > beyond)
+            && self.measure(chosen, times).1.hausdorff_relative() > HAUSDORFF_TARGET)
         {
             return Ok(far);
         }
@@ -900,15 +967,14 @@ impl Start<'_> {
         // The snap moves the vertices along one crease; only the layer that
         // won without it is tried with it (the quality bench's two rocker
         // rows: 2.8 s of CPU instead of 3.4, the same meshes).
-        let layer = written.outcome.best.layer();
-        let mut other = self.written(reaching, Some(&mesh), Some(layer), times)?;
-        far.hausdorff_rel = [
-            written.quality.hausdorff_relative(),
-            other.quality.hausdorff_relative(),
-        ];
-        far.kept = far_is_better(&written.quality, &other.quality, options.smoothing.target);
-        let mut tried = std::mem::take(&mut written.outcome.tried);
-        let sj = &other.quality.scaled_jacobian;
+        let layer = chosen.outcome.best.layer();
+        let mut other = self.chosen(reaching, Some(&mesh), Some(layer), times)?;
+        let near = &self.measure(chosen, times).1;
+        let far_quality = &self.measure(&mut other, times).1;
+        far.hausdorff_rel = [near.hausdorff_relative(), far_quality.hausdorff_relative()];
+        far.kept = far_is_better(near, far_quality, options.smoothing.target);
+        let mut tried = std::mem::take(&mut chosen.outcome.tried);
+        let sj = &far_quality.scaled_jacobian;
         for (key, value) in [("min", sj.min), ("mean", sj.mean)] {
             tried.insert(
                 format!("reaching_corners_{key}_scaled_jacobian"),
@@ -916,9 +982,9 @@ impl Start<'_> {
             );
         }
         if far.kept {
-            std::mem::swap(written, &mut other);
+            std::mem::swap(chosen, &mut other);
         }
-        written.outcome.tried = tried;
+        chosen.outcome.tried = tried;
         Ok(far)
     }
 }
@@ -989,14 +1055,26 @@ pub fn improve(
         options,
         cancelled,
     };
-    let mut written = from.written(snapping, snapped.as_ref(), None, &mut times)?;
-    let far = from.reach_corners(&mut written, &mut times)?;
-    let Written {
-        outcome,
-        section: hex_section,
-        quality,
-        snapping,
-    } = written;
+    let mut chosen = from.chosen(snapping, snapped.as_ref(), None, &mut times)?;
+    let far = from.reach_corners(&mut chosen, &mut times)?;
+    // The mean ascent and the chord balance last, on the mesh chosen: the
+    // ascent would slide the balanced vertices back onto the surface.
+    let start = Instant::now();
+    let best = &mut chosen.outcome.best;
+    let mean_ascent = raise_mean_if_low(best, input, &surface, options, cancelled)?;
+    let chord_balance = balance_if_off(best, input, &surface, diagonal, options);
+    if !mean_ascent.is_null() || chord_balance["applied"] == json!(true) {
+        chosen.measured = None;
+    }
+    times.improve += start.elapsed().as_secs_f64();
+    cancelled()?;
+    let (hex_section, quality) = match chosen.measured.take() {
+        Some(measured) => measured,
+        None => from.measurement(&chosen.outcome.best.hex, &mut times),
+    };
+    let Chosen {
+        outcome, snapping, ..
+    } = chosen;
     let best = outcome.best;
     let section = json!({
         "enabled": true,
@@ -1010,7 +1088,8 @@ pub fn improve(
         "smoothing": best.smoothing,
         "worst_hex_ascent": best.ascent,
         "release": outcome.release,
-        "chord_balance": outcome.chord_balance,
+        "mean_ascent": mean_ascent,
+        "chord_balance": chord_balance,
         "parameters": {
             "pad": match options.pad {
                 PadMode::Never => "false",
@@ -1023,6 +1102,7 @@ pub fn improve(
             "iterations": options.smoothing.iterations,
             "raise_rounds": options.ascent.rounds,
             "raise_below": options.ascent.below,
+            "mean_rounds": options.mean_rounds,
             "floor": options.smoothing.floor,
             "target": options.smoothing.target,
             "feature_angle": options.feature_angle_deg,

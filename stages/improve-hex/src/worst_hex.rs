@@ -27,8 +27,13 @@
 //! rounded edge gentler than the feature angle. And no move leaves an edge
 //! at the vertex shorter than [`SHORTEST_EDGE`] local edge lengths: the
 //! scaled Jacobian cannot see an edge collapse.
+//!
+//! [`raise_mean`] is the same ascent on every vertex with the sum of the
+//! scaled Jacobians around it as the objective (issue 11's mean target),
+//! no hex below the threshold getting worse.
 
 use polycube_hexex::hex_boundary;
+use polycube_hexex::quality_report::hex_volume;
 use polycube_mesh::quality::{
     HEX_CORNER_NEIGHBORS, hex_scaled_jacobian, scaled_jacobian_away_from, scaled_jacobian_moving,
 };
@@ -120,7 +125,47 @@ pub struct Ascent {
     pub min_scaled_jacobian: [f64; 2],
     /// Hexes below the threshold before and after.
     pub below: [usize; 2],
+    /// Mean scaled Jacobian before and after.
+    pub mean_scaled_jacobian: [f64; 2],
 }
+
+/// What an ascent raises.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Objective {
+    /// The smallest scaled Jacobian around each vertex of a hex below the
+    /// threshold ([`raise_minimum`]).
+    WorstHex,
+    /// The sum of the scaled Jacobians around every vertex, no hex below
+    /// the threshold getting worse ([`raise_mean`]), the mesh's volume held
+    /// as the guard says.
+    Mean(Option<VolumeGuard>),
+}
+
+/// How far the mean ascent may take the mesh's volume off the input's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VolumeGuard {
+    /// The input's volume.
+    pub input: f64,
+    /// The error (a fraction of `input`) a move may take the volume to;
+    /// where the volume is off by more already, no move takes it further.
+    pub slack: f64,
+}
+
+impl VolumeGuard {
+    /// The volume of `hex`, the input's, and the error allowed.
+    fn state(&self, hex: &HexMesh) -> (f64, f64, f64) {
+        let now: f64 = (0..hex.hexes.len())
+            .map(|h| hex_volume(&hex.hexes[h].map(|v| hex.positions[v])))
+            .sum();
+        let allowed = (now - self.input).abs().max(self.slack * self.input);
+        (now, self.input, allowed)
+    }
+}
+
+/// Rise of the mean scaled Jacobian below which a round of [`raise_mean`]
+/// is the last: on rocker at 1974 hexes the rounds' gains fall from 0.006
+/// to 0.0001 by the twelfth.
+const MEAN_PROGRESS: f64 = 2e-4;
 
 /// Where a vertex may move.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -170,6 +215,37 @@ pub fn raise_minimum(
     options: &AscentOptions,
     cancelled: &dyn Fn() -> Result<(), StageError>,
 ) -> Result<Ascent, StageError> {
+    ascend(hex, surface, options, Objective::WorstHex, cancelled)
+}
+
+/// Raises the mean scaled Jacobian of `hex` in place: every vertex, with
+/// the freedoms of [`raise_minimum`], moves up the sum of the scaled
+/// Jacobians of its hexes, where no hex below `options.below` gets worse
+/// and none above it falls below it, so the worst hex and the count below
+/// the threshold never grow. The barrier of the smoothing squares frames,
+/// not hexes, and leaves a mesh whose mean a solver's measure can still
+/// raise (rocker at 1974 hexes, its interior vertices alone: 0.909 ->
+/// 0.924 in twelve rounds). Rounds stop once one raises the mean by less
+/// than 0.0002. Boundary vertices move the boundary and with it
+/// the volume: with a `volume` guard no move takes the volume off the
+/// input's by more than the guard's slack, or by more than it already is.
+pub fn raise_mean(
+    hex: &mut HexMesh,
+    surface: Option<&Surface>,
+    options: &AscentOptions,
+    volume: Option<VolumeGuard>,
+    cancelled: &dyn Fn() -> Result<(), StageError>,
+) -> Result<Ascent, StageError> {
+    ascend(hex, surface, options, Objective::Mean(volume), cancelled)
+}
+
+fn ascend(
+    hex: &mut HexMesh,
+    surface: Option<&Surface>,
+    options: &AscentOptions,
+    objective: Objective,
+    cancelled: &dyn Fn() -> Result<(), StageError>,
+) -> Result<Ascent, StageError> {
     let query = surface.map(SurfaceQuery::new);
     let adjacency = Adjacency::new(hex);
     let mut sj: Vec<f64> = (0..hex.hexes.len())
@@ -182,37 +258,26 @@ pub fn raise_minimum(
             sj.iter().filter(|&&s| s < below).count(),
         )
     };
+    let mean_of = |sj: &[f64]| sj.iter().sum::<f64>() / sj.len().max(1) as f64;
     let (min0, below0) = stats(&sj);
+    let mut mean = mean_of(&sj);
     let mut out = Ascent {
         min_scaled_jacobian: [min0, min0],
         below: [below0, below0],
+        mean_scaled_jacobian: [mean, mean],
         ..Ascent::default()
     };
-    let quads = hex_boundary(hex).quads;
-    let mut boundary = vec![false; hex.positions.len()];
-    for &v in quads.iter().flatten() {
-        boundary[v] = true;
-    }
-    let mut hints = Hints::default();
-    let (mut freedom, flat_corner) = boundary_freedom(
-        hex,
-        &adjacency,
-        &quads,
-        &boundary,
-        query.as_ref(),
-        options,
-        &mut hints,
-    );
-    let start = hex.positions.clone();
-    let start_length: Vec<f64> = (0..hex.positions.len())
-        .map(|v| local_length(hex, adjacency.of(v), v))
-        .collect();
+    let mut places = Places::new(hex, &adjacency, query.as_ref(), options);
+    let mut volume = match objective {
+        Objective::Mean(Some(guard)) => Some(guard.state(hex)),
+        _ => None,
+    };
     let mut best = (min0, below0);
     let mut stalled = 0;
     let mut crease_moved = vec![false; hex.positions.len()];
     for _ in 0..options.rounds {
         cancelled()?;
-        let order = worst_first(hex, &adjacency, &sj, below);
+        let order = visit_order(objective, hex, &adjacency, &sj, below);
         if order.is_empty() {
             break;
         }
@@ -220,13 +285,7 @@ pub fn raise_minimum(
         let mut moved = 0;
         for &v in &order {
             let around = adjacency.of(v);
-            let f = *freedom[v].get_or_insert_with(|| {
-                let place = Place {
-                    on_boundary: boundary[v],
-                    flat_corner: flat_corner[v],
-                };
-                classify(hex, around, v, place, query.as_ref(), &mut hints)
-            });
+            let f = places.freedom(hex, around, v, query.as_ref());
             if f == Freedom::Fixed {
                 continue;
             }
@@ -234,13 +293,18 @@ pub fn raise_minimum(
                 hex,
                 around,
                 query: query.as_ref(),
-                shortest: SHORTEST_EDGE * start_length[v],
+                shortest: SHORTEST_EDGE * places.start_length[v],
                 freedom: f,
                 below,
-                start: start[v],
+                start: places.start[v],
                 away: frames_away(hex, around, &hex.positions[v]),
+                objective,
+                volume,
             };
-            if let Some((y, new_sj)) = mover.best_move(v, &sj, &mut hints) {
+            if let Some((y, new_sj, dv)) = mover.best_move(v, &sj, &mut places.hints) {
+                if let Some((now, ..)) = &mut volume {
+                    *now += dv;
+                }
                 for (&(hh, _), s) in around.iter().zip(new_sj) {
                     sj[hh] = s;
                 }
@@ -252,6 +316,15 @@ pub fn raise_minimum(
             }
         }
         out.moves += moved;
+        if matches!(objective, Objective::Mean(_)) {
+            let now = mean_of(&sj);
+            let gain = now - mean;
+            mean = now;
+            if moved == 0 || gain < MEAN_PROGRESS {
+                break;
+            }
+            continue;
+        }
         // Many small moves that lift neither the worst hex nor the count
         // below the threshold are a stall (a hex no allowed move can open),
         // not progress.
@@ -269,8 +342,66 @@ pub fn raise_minimum(
     let (min1, below1) = stats(&sj);
     out.min_scaled_jacobian[1] = min1;
     out.below[1] = below1;
+    out.mean_scaled_jacobian[1] = mean_of(&sj);
     out.crease_vertices = crease_moved.iter().filter(|&&m| m).count();
     Ok(out)
+}
+
+/// Where each vertex may go, found as the ascent first visits it, and where
+/// it was and its local edge length when the ascent started.
+struct Places {
+    boundary: Vec<bool>,
+    freedom: Vec<Option<Freedom>>,
+    flat_corner: Vec<Option<f64>>,
+    start: Vec<Vec3>,
+    start_length: Vec<f64>,
+    hints: Hints,
+}
+
+impl Places {
+    fn new(
+        hex: &HexMesh,
+        adjacency: &Adjacency,
+        query: Option<&SurfaceQuery>,
+        options: &AscentOptions,
+    ) -> Self {
+        let quads = hex_boundary(hex).quads;
+        let mut boundary = vec![false; hex.positions.len()];
+        for &v in quads.iter().flatten() {
+            boundary[v] = true;
+        }
+        let mut hints = Hints::default();
+        let (freedom, flat_corner) = boundary_freedom(
+            hex, adjacency, &quads, &boundary, query, options, &mut hints,
+        );
+        let start_length = (0..hex.positions.len())
+            .map(|v| local_length(hex, adjacency.of(v), v))
+            .collect();
+        Places {
+            boundary,
+            freedom,
+            flat_corner,
+            start: hex.positions.clone(),
+            start_length,
+            hints,
+        }
+    }
+
+    /// Where vertex `v` (its hexes `around`) may go ([`classify`], once).
+    fn freedom(
+        &mut self,
+        hex: &HexMesh,
+        around: &[(usize, usize)],
+        v: usize,
+        query: Option<&SurfaceQuery>,
+    ) -> Freedom {
+        let place = Place {
+            on_boundary: self.boundary[v],
+            flat_corner: self.flat_corner[v],
+        };
+        let hints = &mut self.hints;
+        *self.freedom[v].get_or_insert_with(|| classify(hex, around, v, place, query, hints))
+    }
 }
 
 /// Per hex of `around`, the scaled Jacobian of the frames its vertex at `x`
@@ -279,6 +410,23 @@ fn frames_away(hex: &HexMesh, around: &[(usize, usize)], x: &Vec3) -> Vec<f64> {
     (around.iter())
         .map(|&(h, k)| scaled_jacobian_away_from(&corners(hex, h, k, x), k))
         .collect()
+}
+
+/// The vertices a round visits: for the worst hex, [`worst_first`]; for
+/// the mean, all in order.
+fn visit_order(
+    objective: Objective,
+    hex: &HexMesh,
+    adjacency: &Adjacency,
+    sj: &[f64],
+    below: f64,
+) -> Vec<usize> {
+    match objective {
+        Objective::WorstHex => worst_first(hex, adjacency, sj, below),
+        Objective::Mean(_) => (0..hex.positions.len())
+            .filter(|&v| !adjacency.of(v).is_empty())
+            .collect(),
+    }
 }
 
 /// The vertices of the hexes below `below`, the one with the worst hex
@@ -488,6 +636,10 @@ struct Mover<'a, 'q> {
     /// ([`scaled_jacobian_away_from`]): each trial position measures only
     /// the five that move with it.
     away: Vec<f64>,
+    objective: Objective,
+    /// The mesh's volume, the input's and the error allowed (the mean
+    /// ascent with a [`VolumeGuard`]).
+    volume: Option<(f64, f64, f64)>,
 }
 
 impl Mover<'_, '_> {
@@ -500,8 +652,23 @@ impl Mover<'_, '_> {
             .collect()
     }
 
-    fn soft_min(&self, x: &Vec3) -> f64 {
-        soft_min(&self.jacobians(x))
+    /// What the step raises, with the vertex at `x`.
+    fn value(&self, x: &Vec3) -> f64 {
+        let s = self.jacobians(x);
+        match self.objective {
+            Objective::WorstHex => soft_min(&s),
+            Objective::Mean(_) => s.iter().sum(),
+        }
+    }
+
+    /// How much the hexes around change their volume with the vertex moved
+    /// from `x` to `y`.
+    fn volume_change(&self, x: &Vec3, y: &Vec3) -> f64 {
+        (self.around.iter())
+            .map(|&(h, k)| {
+                hex_volume(&corners(self.hex, h, k, y)) - hex_volume(&corners(self.hex, h, k, x))
+            })
+            .sum()
     }
 
     /// Whether every edge at the vertex, moved from `x` to `y`, is at
@@ -554,7 +721,7 @@ impl Mover<'_, '_> {
         }
     }
 
-    /// The allowed direction of steepest ascent of the soft minimum at `x`,
+    /// The allowed direction of steepest ascent of [`Mover::value`] at `x`,
     /// with the surface normal there (zero off the surface).
     fn direction(&self, x: &Vec3, h: f64, hints: &mut Hints) -> Option<(Vec3, Vec3)> {
         let delta = 1e-5 * h;
@@ -563,7 +730,7 @@ impl Mover<'_, '_> {
             let (mut a, mut b) = (*x, *x);
             a[j] += delta;
             b[j] -= delta;
-            g[j] = (self.soft_min(&a) - self.soft_min(&b)) / (2.0 * delta);
+            g[j] = (self.value(&a) - self.value(&b)) / (2.0 * delta);
         }
         let mut normal = Vec3::zeros();
         let g = match self.freedom {
@@ -583,10 +750,12 @@ impl Mover<'_, '_> {
     }
 
     /// The first position along the ascent direction, halving from 0.3
-    /// local edge lengths, that keeps the minimum around `v`, raises the
-    /// soft minimum and keeps every hex above the threshold there;
-    /// with the new scaled Jacobians of the hexes around.
-    fn best_move(&self, v: usize, sj: &[f64], hints: &mut Hints) -> Option<(Vec3, Vec<f64>)> {
+    /// local edge lengths, that keeps every hex above the threshold there
+    /// and, for the worst hex, keeps the minimum around `v` and raises the
+    /// soft minimum; for the mean, leaves no hex below the threshold worse,
+    /// raises the sum and keeps the volume within the guard. With the new
+    /// scaled Jacobians of the hexes around and the volume change.
+    fn best_move(&self, v: usize, sj: &[f64], hints: &mut Hints) -> Option<(Vec3, Vec<f64>, f64)> {
         let x = self.hex.positions[v];
         let h = local_length(self.hex, self.around, v);
         if h.is_nan() || h <= 0.0 {
@@ -595,6 +764,7 @@ impl Mover<'_, '_> {
         let old: Vec<f64> = self.around.iter().map(|&(hh, _)| sj[hh]).collect();
         let old_min = old.iter().copied().fold(f64::INFINITY, f64::min);
         let old_soft = soft_min(&old);
+        let old_sum: f64 = old.iter().sum();
         let (dir, normal) = self.direction(&x, h, hints)?;
         let line = Line {
             dir,
@@ -612,9 +782,26 @@ impl Mover<'_, '_> {
                     .all(|(n, o)| *o < self.below || *n >= self.below);
                 // A hex the vertex cannot change (its worst frame away from
                 // the vertex) keeps its value only to rounding.
-                let held = new_min >= old_min - ROUNDING;
-                if kept && held && soft_min(&new) > old_soft && self.edges_kept(&x, &y) {
-                    return Some((y, new));
+                let rises = match self.objective {
+                    Objective::WorstHex => {
+                        new_min >= old_min - ROUNDING && soft_min(&new) > old_soft
+                    }
+                    Objective::Mean(_) => {
+                        let poor_held = new
+                            .iter()
+                            .zip(&old)
+                            .all(|(n, o)| *o >= self.below || *n >= o - ROUNDING);
+                        poor_held && new.iter().sum::<f64>() > old_sum
+                    }
+                };
+                if kept && rises && self.edges_kept(&x, &y) {
+                    let dv = self.volume.map_or(0.0, |_| self.volume_change(&x, &y));
+                    let within = self
+                        .volume
+                        .is_none_or(|(now, input, allowed)| (now + dv - input).abs() <= allowed);
+                    if within {
+                        return Some((y, new, dv));
+                    }
                 }
             }
             t *= 0.5;
@@ -652,7 +839,7 @@ fn soft_min(values: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_meshes::{grid, min_sj, no_cancel, surface_of};
+    use crate::test_meshes::{grid, mean_sj, min_sj, no_cancel, surface_of};
 
     #[test]
     fn the_soft_minimum_is_below_the_minimum_and_close_to_it() {
@@ -748,6 +935,111 @@ mod tests {
         for u in (0..base.positions.len()).filter(|&u| u != v) {
             assert_eq!(moved.positions[u], released.positions[u], "vertex {u}");
         }
+    }
+
+    /// The scaled Jacobian of each hex of `hex`.
+    fn jacobians_of(hex: &HexMesh) -> Vec<f64> {
+        (0..hex.hexes.len())
+            .map(|h| hex_scaled_jacobian(&hex.hexes[h].map(|v| hex.positions[v])))
+            .collect()
+    }
+
+    #[test]
+    fn the_mean_ascent_raises_the_mean_and_leaves_no_poor_hex_worse() {
+        // A 3 x 3 x 3 block whose eight interior vertices are pushed off
+        // their places, one of them far enough to leave hexes below 0.6.
+        let mut hex = grid([3, 3, 3], 1.0);
+        let interior: Vec<usize> = (0..hex.positions.len())
+            .filter(|&v| (0..3).all(|i| hex.positions[v][i] > 0.0 && hex.positions[v][i] < 3.0))
+            .collect();
+        assert_eq!(interior.len(), 8);
+        for (k, &v) in interior.iter().enumerate() {
+            let s = if k == 0 { 1.0 } else { 0.35 };
+            let d = Vec3::new((k % 2) as f64 - 0.5, (k / 2 % 2) as f64 - 0.5, 0.3) * s;
+            hex.positions[v] += d;
+        }
+        let before = jacobians_of(&hex);
+        let below = RAISE_BELOW;
+        assert!(before.iter().any(|&s| s < below), "{before:?}");
+        let surface = surface_of(&hex);
+        let options = AscentOptions {
+            rounds: 6,
+            ..AscentOptions::default()
+        };
+        let a = raise_mean(&mut hex, Some(&surface), &options, None, &no_cancel).unwrap();
+        let after = jacobians_of(&hex);
+        assert!(a.rounds >= 1 && a.moves > 0, "{a:?}");
+        assert!(
+            a.mean_scaled_jacobian[1] > a.mean_scaled_jacobian[0] + 0.02,
+            "{a:?}"
+        );
+        assert!((mean_sj(&hex) - a.mean_scaled_jacobian[1]).abs() < 1e-12);
+        for (h, (b, s)) in before.iter().zip(&after).enumerate() {
+            if *b < below {
+                assert!(*s >= b - ROUNDING, "hex {h}: {b} -> {s}");
+            } else {
+                assert!(*s >= below, "hex {h}: {b} -> {s}");
+            }
+        }
+        assert!(min_sj(&hex) >= a.min_scaled_jacobian[0] - ROUNDING);
+    }
+
+    #[test]
+    fn the_mean_ascent_keeps_the_volume_within_its_guard() {
+        // A 3 x 3 x 1 slab under a bumped roof, one roof vertex slid off
+        // centre along it: sliding it back raises the mean, and since the
+        // roof is curved that moves the volume.
+        let mut base = grid([3, 3, 1], 1.0);
+        for p in base.positions.iter_mut() {
+            if p.z == 1.0 {
+                p.z += 0.15 * (p.x * 1.3).sin() * (p.y * 0.9).cos();
+            }
+        }
+        let v = (0..base.positions.len())
+            .find(|&u| {
+                base.positions[u] == Vec3::new(1.0, 1.0, base.positions[u].z)
+                    && base.positions[u].z > 0.5
+            })
+            .expect("a roof vertex at (1, 1)");
+        let surface = surface_of(&base);
+        let mut hints = Hints::default();
+        let query = SurfaceQuery::new(&surface);
+        let moved = base.positions[v] + Vec3::new(0.35, 0.2, 0.0);
+        base.positions[v] = query.project(&moved, &mut hints.surface).0;
+        let volume = |hex: &HexMesh| -> f64 {
+            (0..hex.hexes.len())
+                .map(|h| hex_volume(&hex.hexes[h].map(|u| hex.positions[u])))
+                .sum()
+        };
+        let options = AscentOptions::default();
+        let run = |guard: Option<VolumeGuard>| {
+            let mut hex = base.clone();
+            let a = raise_mean(&mut hex, Some(&surface), &options, guard, &no_cancel).unwrap();
+            (volume(&hex), a)
+        };
+        let start = volume(&base);
+        let (free, a) = run(None);
+        assert!(
+            a.mean_scaled_jacobian[1] > a.mean_scaled_jacobian[0],
+            "{a:?}"
+        );
+        assert!((free - start).abs() > 1e-4, "{start} -> {free}");
+        let guard = VolumeGuard {
+            input: start,
+            slack: 0.0,
+        };
+        let (held, a) = run(Some(guard));
+        assert!(
+            (held - start).abs() <= 1e-12 * start,
+            "{start} -> {held} ({a:?})"
+        );
+        // With room for half the free run's change, it uses no more.
+        let guard = VolumeGuard {
+            input: start,
+            slack: 0.5 * (free - start).abs() / start,
+        };
+        let (roomy, _) = run(Some(guard));
+        assert!((roomy - start).abs() <= guard.slack * start * (1.0 + 1e-12));
     }
 
     #[test]

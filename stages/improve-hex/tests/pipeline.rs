@@ -287,7 +287,7 @@ fn the_hollow_box_is_padded_around_its_void_only() {
 /// the local candidate reaches both targets, so the whole layer is tried
 /// too. Its worst hex is better, but the local one's reaches the target
 /// too, so the mean, the target both miss, decides: the local layer's wins,
-/// and with the far snap (see below) it is written.
+/// and with the far snap (see below) and the mean ascent it is written.
 #[test]
 fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
     let Some((_, state)) = extracted_with("rocker", &Params::from_pairs([("hexes", "1329")]))
@@ -316,9 +316,15 @@ fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
     assert_eq!(reach["kept"], true, "{reach}");
     let reached = f(&tried["reaching_corners_mean_scaled_jacobian"]);
     assert!((local.1 - reached).abs() < 0.01, "{tried}");
-    // The report sums the mean again in its own order.
+    // Below the mean target, that mesh gets the mean ascent, which starts
+    // from its mean (the report sums it again in its own order) and ends
+    // with the written one's.
+    let ascent = &section["mean_ascent"];
+    let [start, end] = [0, 1].map(|i| f(&ascent["mean_scaled_jacobian"][i]));
+    assert!((start - reached).abs() < 1e-12, "{start} against {reached}");
     let kept = f(&section["final"]["mean_scaled_jacobian"]);
-    assert!((kept - reached).abs() < 1e-12, "{kept} against {reached}");
+    assert!((kept - end).abs() < 1e-12, "{kept} against {end}");
+    assert!(kept >= GOOD_MEAN, "{kept}");
 }
 
 /// The nut: its hexagon maps to the polycube's square, so two of its
@@ -459,6 +465,41 @@ fn a_crease_left_beyond_the_hausdorff_target_gets_its_corner_when_that_meets_it(
     );
     assert!(f(&improved.report["hex"]["hausdorff_rel"]) <= HAUSDORFF_TARGET);
     assert_eq!(snapping["reach_corners"]["tried"], false, "{snapping}");
+}
+
+/// Nut at robustPolycube's 332 hexes (312 made): the chosen mesh's mean
+/// scaled Jacobian is below the target, so the mean ascent runs on it and
+/// lifts it past; no hex gets worse than the worst, and the volume, off by
+/// more than the slack before it, gets no further off. At the nut's default
+/// size the mean is above the target and the ascent does not run.
+#[test]
+fn a_mean_below_the_target_is_raised_past_it() {
+    let Some((mesh, nut)) = extracted_with("nut", &Params::from_pairs([("hexes", "332")])) else {
+        return;
+    };
+    let improved = run(StageKind::ImproveHex, &nut, &Params::default()).unwrap();
+    let section = &improved.report["improve_hex"];
+    let ascent = &section["mean_ascent"];
+    let [before, after] = [0, 1].map(|i| f(&ascent["mean_scaled_jacobian"][i]));
+    assert!(before < GOOD_MEAN && after >= GOOD_MEAN, "{ascent}");
+    let [min_before, min_after] = [0, 1].map(|i| f(&ascent["min_scaled_jacobian"][i]));
+    assert!(min_after >= min_before, "{ascent}");
+    let [v0, v1] = [0, 1].map(|i| f(&ascent["volume_ratio"][i]) - 1.0);
+    let slack = 0.01;
+    assert!(v1.abs() <= v0.abs().max(slack) + 1e-12, "{ascent}");
+    let hex = &improved.report["hex"];
+    assert!(f(&hex["mean_scaled_jacobian"]) >= GOOD_MEAN, "{hex}");
+    assert!(f(&hex["min_scaled_jacobian"]) >= min_before, "{hex}");
+    assert_hex_describes_the_final_mesh(&improved, mesh.mesh());
+
+    let Some((_, nut)) = extracted("nut") else {
+        return;
+    };
+    let improved = run(StageKind::ImproveHex, &nut, &Params::default()).unwrap();
+    assert_eq!(
+        improved.report["improve_hex"]["mean_ascent"],
+        serde_json::Value::Null
+    );
 }
 
 /// When the snapped mesh's worst hex misses the target, the extracted mesh
