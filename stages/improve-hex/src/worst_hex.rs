@@ -163,8 +163,9 @@ impl VolumeGuard {
 }
 
 /// Rise of the mean scaled Jacobian below which a round of [`raise_mean`]
-/// is the last: on rocker at 1974 hexes the rounds' gains fall from 0.006
-/// to 0.0001 by the twelfth.
+/// is the last: in a numpy prototype on rocker at 1974 hexes (interior
+/// vertices only) the rounds' gains fell from 0.006 to 0.0001 by the
+/// twelfth.
 const MEAN_PROGRESS: f64 = 2e-4;
 
 /// Where a vertex may move.
@@ -224,8 +225,8 @@ pub fn raise_minimum(
 /// and none above it falls below it, so the worst hex and the count below
 /// the threshold never grow. The barrier of the smoothing squares frames,
 /// not hexes, and leaves a mesh whose mean a solver's measure can still
-/// raise (rocker at 1974 hexes, its interior vertices alone: 0.909 ->
-/// 0.924 in twelve rounds). Rounds stop once one raises the mean by less
+/// raise (rocker at 1974 hexes: 0.909 -> 0.937 in six rounds; its interior
+/// vertices alone reach only 0.924). Rounds stop once one raises the mean by less
 /// than 0.0002. Boundary vertices move the boundary and with it
 /// the volume: with a `volume` guard no move takes the volume off the
 /// input's by more than the guard's slack, or by more than it already is.
