@@ -49,7 +49,8 @@ use crate::smoothing::{RELEASE_BELOW, SmoothOptions, Smoothing, release_flat, sm
 use crate::surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
 use crate::worst_hex::{Ascent, AscentOptions, VolumeGuard, raise_mean, raise_minimum};
 
-/// Default most rounds of the mean ascent. Rocker at 1974 hexes: 0.909 ->
+/// Default most rounds of the mean ascent. Rocker at 1974 hexes (on the
+/// mesh of its far snap, which was written then): 0.909 ->
 /// 0.934, 0.937, 0.939 and 0.941 after 4, 6, 8 and 12 rounds, for 0.15,
 /// 0.30, 0.29 and 0.46 s more in all (nut at 312 hexes: 0.923 -> 0.942,
 /// 0.943, 0.944, 0.945); six reach [`GOOD_MEAN`] on both with room.
@@ -972,7 +973,7 @@ impl Start<'_> {
         let near = &self.measure(chosen, times).1;
         let far_quality = &self.measure(&mut other, times).1;
         far.hausdorff_rel = [near.hausdorff_relative(), far_quality.hausdorff_relative()];
-        far.kept = far_is_better(near, far_quality, options.smoothing.target);
+        far.kept = far_is_better(near, far_quality);
         let mut tried = std::mem::take(&mut chosen.outcome.tried);
         let sj = &far_quality.scaled_jacobian;
         for (key, value) in [("min", sj.min), ("mean", sj.mean)] {
@@ -1006,18 +1007,23 @@ struct FarSnap {
 
 /// Whether the mesh of the far snap (`far`) beats the usual one (`near`):
 /// it must bring the Hausdorff distance within [`HAUSDORFF_TARGET`], which
-/// `near` misses, and reach every quality target `near` reaches
-/// ([`choice_key`]). Its worst hex may be lower where both reach the same
-/// targets (rocker at 1974 hexes: 0.309 against 0.320, 0.92% against 1.21%);
-/// a mesh whose distance is within the target never gets here (block keeps
-/// its 0.559).
-fn far_is_better(near: &QualityReport, far: &QualityReport, target: f64) -> bool {
-    let reached =
-        |q: &QualityReport| choice_key(q.scaled_jacobian.min, q.scaled_jacobian.mean, target).0;
+/// `near` misses, and lose no more than [`SAME_FIGURE`] of the worst or the
+/// mean scaled Jacobian (the worst hex first: rocker at 1974 hexes keeps
+/// its 0.320 and its 1.21% rather than 0.309 and 0.92%; rocker at its
+/// default size gets 0.73% for the same worst hex and a mean 0.0006 lower).
+/// A mesh whose distance is within the target never gets here.
+fn far_is_better(near: &QualityReport, far: &QualityReport) -> bool {
+    let (n, f) = (&near.scaled_jacobian, &far.scaled_jacobian);
     near.hausdorff_relative() > HAUSDORFF_TARGET
         && far.hausdorff_relative() <= HAUSDORFF_TARGET
-        && reached(far) >= reached(near)
+        && f.min >= n.min - SAME_FIGURE
+        && f.mean >= n.mean - SAME_FIGURE
 }
+
+/// A change of a scaled Jacobian figure too small to count as a loss: a
+/// thousandth, the precision the quality bench prints (the same worst hex
+/// reached by another smoothing path differs by 5e-10 on rocker).
+const SAME_FIGURE: f64 = 1e-3;
 
 /// Pads and smooths `raw` against the input of `state` (see the module
 /// comment for when it pads); the final mesh and its sections.

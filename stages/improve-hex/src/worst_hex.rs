@@ -225,8 +225,9 @@ pub fn raise_minimum(
 /// and none above it falls below it, so the worst hex and the count below
 /// the threshold never grow. The barrier of the smoothing squares frames,
 /// not hexes, and leaves a mesh whose mean a solver's measure can still
-/// raise (rocker at 1974 hexes: 0.909 -> 0.937 in six rounds; its interior
-/// vertices alone reach only 0.924). Rounds stop once one raises the mean by less
+/// raise (rocker at 1974 hexes: 0.910 -> 0.938 in six rounds; on the mesh
+/// of its far snap, interior vertices alone reach only 0.924 where all
+/// reach 0.941). Rounds stop once one raises the mean by less
 /// than 0.0002. Boundary vertices move the boundary and with it
 /// the volume: with a `volume` guard no move takes the volume off the
 /// input's by more than the guard's slack, or by more than it already is.

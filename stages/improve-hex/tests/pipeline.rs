@@ -17,6 +17,7 @@ use polycube_improve_hex::{
 use polycube_pipeline::{
     Params, PipelineState, Progress, RunContext, StageCache, StageError, StageKind, run_stage,
 };
+use serde_json::json;
 
 fn model(name: &str) -> Option<PathBuf> {
     polycube_testkit::model_path(&format!("{name}.mesh"))
@@ -287,7 +288,8 @@ fn the_hollow_box_is_padded_around_its_void_only() {
 /// the local candidate reaches both targets, so the whole layer is tried
 /// too. Its worst hex is better, but the local one's reaches the target
 /// too, so the mean, the target both miss, decides: the local layer's wins,
-/// and with the far snap (see below) and the mean ascent it is written.
+/// and with the mean ascent it is written (the far snap, see below, costs
+/// its worst hex here and is not kept).
 #[test]
 fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
     let Some((_, state)) = extracted_with("rocker", &Params::from_pairs([("hexes", "1329")]))
@@ -310,18 +312,28 @@ fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
     assert!(local.1 > whole.1 && local.1 < GOOD_MEAN, "{tried}");
     assert_eq!(section["padding"]["local"], true);
     // The boundary is 1.21% off the input, past the Hausdorff target, and
-    // the snap reaching the web's corner brings it within (0.92%); the
-    // local layer is the one tried with it, and that mesh is written.
+    // the snap reaching the web's corner brings it within (0.92%), but its
+    // worst hex is lower (0.309 against 0.320): the local layer's mesh
+    // without it is written.
     let reach = &section["crease_snapping"]["reach_corners"];
-    assert_eq!(reach["kept"], true, "{reach}");
-    let reached = f(&tried["reaching_corners_mean_scaled_jacobian"]);
-    assert!((local.1 - reached).abs() < 0.01, "{tried}");
+    assert_eq!(
+        (&reach["snapped"], &reach["kept"]),
+        (&json!(true), &json!(false)),
+        "{reach}"
+    );
+    let reached = f(&tried["reaching_corners_min_scaled_jacobian"]);
+    assert!(reached < local.0 - 0.001, "{tried}");
+    assert!(f(&reach["hausdorff_rel"][1]) <= HAUSDORFF_TARGET, "{reach}");
     // Below the mean target, that mesh gets the mean ascent, which starts
     // from its mean (the report sums it again in its own order) and ends
     // with the written one's.
     let ascent = &section["mean_ascent"];
     let [start, end] = [0, 1].map(|i| f(&ascent["mean_scaled_jacobian"][i]));
-    assert!((start - reached).abs() < 1e-12, "{start} against {reached}");
+    assert!(
+        (start - local.1).abs() < 1e-12,
+        "{start} against {}",
+        local.1
+    );
     let kept = f(&section["final"]["mean_scaled_jacobian"]);
     assert!((kept - end).abs() < 1e-12, "{kept} against {end}");
     assert!(kept >= GOOD_MEAN, "{kept}");
