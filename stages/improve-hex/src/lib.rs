@@ -17,10 +17,14 @@
 //! measured again) and the final mesh's full `hex` section; the pipeline
 //! keeps the extracted mesh as `raw_hex`.
 
+mod ascent_step;
+mod candidates;
 pub mod chord_balance;
 pub mod crease_snapping;
+pub mod figures;
 pub mod frame_energy;
 pub mod local_padding;
+pub mod options;
 pub mod padding;
 pub mod smoothing;
 pub mod stage;
@@ -29,16 +33,17 @@ pub mod surface;
 mod test_meshes;
 #[cfg(test)]
 mod tests;
+mod vertex_freedom;
 pub mod worst_hex;
 
+pub use candidates::GOOD_MEAN;
 pub use chord_balance::{ChordBalance, balance_chords};
 pub use crease_snapping::{CreaseSnapping, snap_to_creases, snap_to_creases_reaching};
+pub use figures::{figures, figures_of_section};
 pub use local_padding::quads_to_pad;
+pub use options::{ImproveOptions, PARAMETERS, PadMode};
 pub use padding::{DEFAULT_DEPTH, Padding, pad, pad_quads};
 pub use smoothing::{CREASE_GAP, SmoothOptions, Smoothing, smooth};
-pub use stage::{
-    GOOD_MEAN, HAUSDORFF_TARGET, ImproveOptions, Improved, PARAMETERS, PadAndSmooth, PadMode,
-    figures, figures_of_section, improve,
-};
+pub use stage::{HAUSDORFF_TARGET, Improved, PadAndSmooth, improve};
 pub use surface::{DEFAULT_FEATURE_ANGLE, Surface, SurfaceQuery};
 pub use worst_hex::{Ascent, AscentOptions, RAISE_BELOW, VolumeGuard, raise_mean, raise_minimum};

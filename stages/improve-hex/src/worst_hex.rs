@@ -13,17 +13,18 @@
 //!
 //! Where a vertex may go keeps the input's shape: interior vertices are
 //! free; boundary vertices slide on the input surface and never come within
-//! [`CREASE_GAP`] edge lengths of a crease (those already that near come no
-//! nearer, as in the smoothing, which would round the crease off); a vertex
+//! [`CREASE_GAP`](crate::CREASE_GAP) edge lengths of a crease (those already
+//! that near come no nearer, as in the smoothing, which would round the
+//! crease off); a vertex
 //! on a crease slides along it, never nearer a corner
 //! of the input than it is (or than the same gap), and a vertex at a corner stays. So sharp edges
 //! and corners stay sharp. The one exception is a polycube corner on a
 //! smooth crease (a hole's circle mapped to a square): the face quad there
 //! has two crease edges at nearly 180 degrees, flat whatever slides along
-//! the crease, so that vertex moves freely within [`CUT_REACH`] edge lengths,
+//! the crease, so that vertex moves freely within `CUT_REACH` edge lengths,
 //! cutting the crease a little where that raises the worst hex. No boundary
 //! vertex slides further than
-//! [`BOUNDARY_REACH`] edge lengths, so the boundary cannot drift over a
+//! `BOUNDARY_REACH` edge lengths, so the boundary cannot drift over a
 //! rounded edge gentler than the feature angle. And no move leaves an edge
 //! at the vertex shorter than [`SHORTEST_EDGE`] local edge lengths: the
 //! scaled Jacobian cannot see an edge collapse.
@@ -32,16 +33,15 @@
 //! scaled Jacobians around it as the objective (issue 11's mean target),
 //! no hex below the threshold getting worse.
 
-use polycube_hexex::hex_boundary;
 use polycube_hexex::quality_report::hex_volume;
-use polycube_mesh::quality::{
-    HEX_CORNER_NEIGHBORS, hex_scaled_jacobian, scaled_jacobian_away_from, scaled_jacobian_moving,
-};
-use polycube_mesh::{HexMesh, Vec3};
+use polycube_mesh::HexMesh;
+use polycube_mesh::quality::hex_scaled_jacobian;
 use polycube_pipeline::StageError;
 
-use crate::smoothing::{Adjacency, CREASE_GAP, ON_CREASE, corners, local_length};
+use crate::ascent_step::{Mover, frames_away};
+use crate::smoothing::Adjacency;
 use crate::surface::{Surface, SurfaceQuery};
+use crate::vertex_freedom::{Freedom, Places};
 
 /// Default scaled Jacobian below which a hex's vertices take part, and
 /// which no move may take a hex from above to below: above it a hex is good
@@ -85,21 +85,6 @@ impl Default for AscentOptions {
     }
 }
 
-/// Sharpness of the soft minimum: with scaled Jacobians in [-1, 1], 30
-/// weights a hex 0.1 above the worst by e^-3, so the direction follows
-/// the worst hex and its close rivals together instead of zig-zagging between them.
-const SHARPNESS: f64 = 30.0;
-
-/// Change of a scaled Jacobian that is rounding, not a move: a hex whose
-/// worst frame does not contain the vertex keeps its value to about 1e-15.
-const ROUNDING: f64 = 1e-12;
-
-/// How far, in local edge lengths, a boundary vertex may slide from where
-/// the ascent found it: the surface is followed to rounding, but a vertex
-/// that wandered far could carry the hex boundary over a rounded edge
-/// gentler than the feature angle and cut it.
-const BOUNDARY_REACH: f64 = 1.0;
-
 /// Rise of the minimum scaled Jacobian a round must bring (or one hex fewer
 /// below the threshold) to count as progress.
 const PROGRESS: f64 = 1e-3;
@@ -108,9 +93,6 @@ const PROGRESS: f64 = 1e-3;
 /// unpadded candidate the minimum stays at 0.062 from round 4 to 30 while
 /// hundreds of vertices keep making small moves.
 const STALL_ROUNDS: usize = 3;
-
-/// Line-search halvings from the first step of 0.3 local edge lengths.
-const HALVINGS: usize = 10;
 
 /// What the ascent did.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -131,7 +113,7 @@ pub struct Ascent {
 
 /// What an ascent raises.
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Objective {
+pub(crate) enum Objective {
     /// The smallest scaled Jacobian around each vertex of a hex below the
     /// threshold ([`raise_minimum`]).
     WorstHex,
@@ -167,45 +149,6 @@ impl VolumeGuard {
 /// vertices only) the rounds' gains fell from 0.006 to 0.0001 by the
 /// twelfth.
 const MEAN_PROGRESS: f64 = 2e-4;
-
-/// Where a vertex may move.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Freedom {
-    Free,
-    /// On the surface, at least this far from any crease.
-    Surface {
-        crease_guard: f64,
-    },
-    /// Along the creases, at least this far from any corner.
-    Crease {
-        corner_guard: f64,
-    },
-    /// Anywhere within this distance of where it was: a polycube corner
-    /// on a smooth crease (see the module comment).
-    Cut {
-        reach: f64,
-    },
-    /// Released from a flat hex (off the surface): anywhere within `depth`
-    /// of `foot`, its closest point on the input surface as the ascent
-    /// starts, `depth` being the furthest any released vertex then is from
-    /// the surface, so the hex boundary strays from the input no further
-    /// than the release took it.
-    Released {
-        foot: Vec3,
-        depth: f64,
-    },
-    Fixed,
-}
-
-/// How far, in local edge lengths, a polycube corner on a smooth crease may
-/// cut it: moved that far across the crease it opens the flat angle of its
-/// face quad to about 145 degrees, for a Hausdorff cost of a fraction of an
-/// edge length.
-const CUT_REACH: f64 = 0.3;
-
-/// The angle, in degrees, between two crease edges of one boundary quad
-/// above which their common vertex is a polycube corner on a smooth crease.
-const FLAT_CORNER_DEG: f64 = 150.0;
 
 /// Raises the worst hexes of `hex` in place (see the module comment);
 /// `surface` is the input boundary (without it boundary vertices stay).
@@ -349,71 +292,6 @@ fn ascend(
     Ok(out)
 }
 
-/// Where each vertex may go, found as the ascent first visits it, and where
-/// it was and its local edge length when the ascent started.
-struct Places {
-    boundary: Vec<bool>,
-    freedom: Vec<Option<Freedom>>,
-    flat_corner: Vec<Option<f64>>,
-    start: Vec<Vec3>,
-    start_length: Vec<f64>,
-    hints: Hints,
-}
-
-impl Places {
-    fn new(
-        hex: &HexMesh,
-        adjacency: &Adjacency,
-        query: Option<&SurfaceQuery>,
-        options: &AscentOptions,
-    ) -> Self {
-        let quads = hex_boundary(hex).quads;
-        let mut boundary = vec![false; hex.positions.len()];
-        for &v in quads.iter().flatten() {
-            boundary[v] = true;
-        }
-        let mut hints = Hints::default();
-        let (freedom, flat_corner) = boundary_freedom(
-            hex, adjacency, &quads, &boundary, query, options, &mut hints,
-        );
-        let start_length = (0..hex.positions.len())
-            .map(|v| local_length(hex, adjacency.of(v), v))
-            .collect();
-        Places {
-            boundary,
-            freedom,
-            flat_corner,
-            start: hex.positions.clone(),
-            start_length,
-            hints,
-        }
-    }
-
-    /// Where vertex `v` (its hexes `around`) may go ([`classify`], once).
-    fn freedom(
-        &mut self,
-        hex: &HexMesh,
-        around: &[(usize, usize)],
-        v: usize,
-        query: Option<&SurfaceQuery>,
-    ) -> Freedom {
-        let place = Place {
-            on_boundary: self.boundary[v],
-            flat_corner: self.flat_corner[v],
-        };
-        let hints = &mut self.hints;
-        *self.freedom[v].get_or_insert_with(|| classify(hex, around, v, place, query, hints))
-    }
-}
-
-/// Per hex of `around`, the scaled Jacobian of the frames its vertex at `x`
-/// does not move ([`scaled_jacobian_away_from`]).
-fn frames_away(hex: &HexMesh, around: &[(usize, usize)], x: &Vec3) -> Vec<f64> {
-    (around.iter())
-        .map(|&(h, k)| scaled_jacobian_away_from(&corners(hex, h, k, x), k))
-        .collect()
-}
-
 /// The vertices a round visits: for the worst hex, [`worst_first`]; for
 /// the mean, all in order.
 fn visit_order(
@@ -455,403 +333,15 @@ fn worst_first(hex: &HexMesh, adjacency: &Adjacency, sj: &[f64], below: f64) -> 
     order.into_iter().map(|(_, v)| v).collect()
 }
 
-/// The freedoms known before the ascent (the released vertices and the
-/// boundary vertices of their hexes, see [`hold_released`]; the others are
-/// classified when first visited) and the polycube corners on smooth
-/// creases with their reach ([`flat_crease_corners`]).
-fn boundary_freedom(
-    hex: &HexMesh,
-    adjacency: &Adjacency,
-    quads: &[[usize; 4]],
-    boundary: &[bool],
-    query: Option<&SurfaceQuery>,
-    options: &AscentOptions,
-    hints: &mut Hints,
-) -> (Vec<Option<Freedom>>, Vec<Option<f64>>) {
-    let mut freedom: Vec<Option<Freedom>> = vec![None; hex.positions.len()];
-    let mut flat_corner = vec![None; hex.positions.len()];
-    if let Some(q) = query {
-        hold_released(
-            hex,
-            adjacency,
-            boundary,
-            q,
-            options.move_released,
-            &mut freedom,
-            hints,
-        );
-        flat_corner = flat_crease_corners(hex, adjacency, quads, q, hints);
-    }
-    (freedom, flat_corner)
-}
-
-/// The boundary vertices off the surface were released from a flat hex at
-/// a knife edge (`smoothing::release_flat`): the on-surface boundary
-/// vertices of their hexes stay fixed, since sliding them would uncover
-/// the cut tip, and the released ones move within the depth the release
-/// reached of their feet on the surface (`Freedom::Released`), so
-/// the hexes it left at its floor can still be raised (ribbed_bracket's
-/// rib ends, one hex thick).
-fn hold_released(
-    hex: &HexMesh,
-    adjacency: &Adjacency,
-    boundary: &[bool],
-    query: &SurfaceQuery,
-    move_released: bool,
-    freedom: &mut [Option<Freedom>],
-    hints: &mut Hints,
-) {
-    let mut released = Vec::new();
-    for v in (0..hex.positions.len()).filter(|&v| boundary[v]) {
-        let h = local_length(hex, adjacency.of(v), v);
-        let (foot, _) = query.project(&hex.positions[v], &mut hints.surface);
-        let depth = (foot - hex.positions[v]).norm();
-        if depth > ON_CREASE * h {
-            released.push((v, foot, depth));
-            for &(hh, _) in adjacency.of(v) {
-                for &u in &hex.hexes[hh] {
-                    if boundary[u] {
-                        freedom[u] = Some(Freedom::Fixed);
-                    }
-                }
-            }
-        }
-    }
-    if !move_released {
-        return;
-    }
-    let depth = released.iter().map(|r| r.2).fold(0.0, f64::max);
-    for (v, foot, _) in released {
-        freedom[v] = Some(Freedom::Released { foot, depth });
-    }
-}
-
-/// The vertices of a boundary quad whose two edges there run along a crease
-/// at more than [`FLAT_CORNER_DEG`] (polycube corners on a smooth crease),
-/// each with its reach: [`CUT_REACH`] local edge lengths of the mesh as the
-/// ascent starts.
-fn flat_crease_corners(
-    hex: &HexMesh,
-    adjacency: &Adjacency,
-    quads: &[[usize; 4]],
-    query: &SurfaceQuery,
-    hints: &mut Hints,
-) -> Vec<Option<f64>> {
-    let mut on_crease: Vec<Option<bool>> = vec![None; hex.positions.len()];
-    let mut is_on = |v: usize, hints: &mut Hints| {
-        *on_crease[v].get_or_insert_with(|| {
-            let h = local_length(hex, adjacency.of(v), v);
-            query.crease_distance(&hex.positions[v], &mut hints.crease) <= ON_CREASE * h
-        })
-    };
-    let cos_flat = FLAT_CORNER_DEG.to_radians().cos();
-    let mut flat = vec![None; hex.positions.len()];
-    for q in quads {
-        for i in 0..4 {
-            let (a, v, b) = (q[(i + 3) % 4], q[i], q[(i + 1) % 4]);
-            let (ea, eb) = (
-                hex.positions[a] - hex.positions[v],
-                hex.positions[b] - hex.positions[v],
-            );
-            let cos = ea.dot(&eb) / (ea.norm() * eb.norm());
-            if cos < cos_flat && is_on(v, hints) && is_on(a, hints) && is_on(b, hints) {
-                flat[v] = Some(CUT_REACH * local_length(hex, adjacency.of(v), v));
-            }
-        }
-    }
-    flat
-}
-
-/// Where a vertex is, as [`classify`] needs it.
-#[derive(Clone, Copy)]
-struct Place {
-    on_boundary: bool,
-    /// A polycube corner on a smooth crease, with its reach
-    /// ([`flat_crease_corners`]).
-    flat_corner: Option<f64>,
-}
-
-/// The last triangle, crease and corner found: the next query starts there.
-#[derive(Default)]
-struct Hints {
-    surface: usize,
-    crease: usize,
-    corner: usize,
-}
-
-fn classify(
-    hex: &HexMesh,
-    around: &[(usize, usize)],
-    v: usize,
-    place: Place,
-    query: Option<&SurfaceQuery>,
-    hints: &mut Hints,
-) -> Freedom {
-    if !place.on_boundary {
-        return Freedom::Free;
-    }
-    let Some(query) = query else {
-        return Freedom::Fixed;
-    };
-    let h = local_length(hex, around, v);
-    if h.is_nan() || h <= 0.0 {
-        return Freedom::Fixed;
-    }
-    let x = hex.positions[v];
-    let gap = CREASE_GAP * h;
-    let to_crease = query.crease_distance(&x, &mut hints.crease);
-    if to_crease >= gap {
-        return Freedom::Surface { crease_guard: gap };
-    }
-    if to_crease > ON_CREASE * h {
-        // Near a crease but not on it (the border of a padded layer, say):
-        // it may slide, but never nearer the crease, as in the smoothing.
-        return Freedom::Surface {
-            crease_guard: to_crease,
-        };
-    }
-    let to_corner = query.corner_distance(&x, &mut hints.corner);
-    if to_corner <= ON_CREASE * h {
-        Freedom::Fixed
-    } else if let Some(reach) = place.flat_corner {
-        Freedom::Cut { reach }
-    } else {
-        Freedom::Crease {
-            corner_guard: to_corner.min(gap),
-        }
-    }
-}
-
-/// One vertex's ascent step.
-struct Mover<'a, 'q> {
-    hex: &'a HexMesh,
-    around: &'a [(usize, usize)],
-    query: Option<&'a SurfaceQuery<'q>>,
-    /// No edge at the vertex may end shorter than this unless it already
-    /// is, and then it may not get shorter ([`SHORTEST_EDGE`]).
-    shortest: f64,
-    freedom: Freedom,
-    below: f64,
-    /// Where the vertex was before the ascent.
-    start: Vec3,
-    /// Per hex around, the frames the vertex does not move
-    /// ([`scaled_jacobian_away_from`]): each trial position measures only
-    /// the five that move with it.
-    away: Vec<f64>,
-    objective: Objective,
-    /// The mesh's volume, the input's and the error allowed (the mean
-    /// ascent with a [`VolumeGuard`]).
-    volume: Option<(f64, f64, f64)>,
-}
-
-impl Mover<'_, '_> {
-    /// The scaled Jacobians of the hexes around with the vertex at `x`.
-    fn jacobians(&self, x: &Vec3) -> Vec<f64> {
-        self.around
-            .iter()
-            .zip(&self.away)
-            .map(|(&(h, k), &away)| scaled_jacobian_moving(&corners(self.hex, h, k, x), k, away))
-            .collect()
-    }
-
-    /// What the step raises, with the vertex at `x`.
-    fn value(&self, x: &Vec3) -> f64 {
-        let s = self.jacobians(x);
-        match self.objective {
-            Objective::WorstHex => soft_min(&s),
-            Objective::Mean(_) => s.iter().sum(),
-        }
-    }
-
-    /// How much the hexes around change their volume with the vertex moved
-    /// from `x` to `y`.
-    fn volume_change(&self, x: &Vec3, y: &Vec3) -> f64 {
-        (self.around.iter())
-            .map(|&(h, k)| {
-                hex_volume(&corners(self.hex, h, k, y)) - hex_volume(&corners(self.hex, h, k, x))
-            })
-            .sum()
-    }
-
-    /// Whether every edge at the vertex, moved from `x` to `y`, is at
-    /// least [`Mover::shortest`] long or no shorter than it was.
-    fn edges_kept(&self, x: &Vec3, y: &Vec3) -> bool {
-        self.around.iter().all(|&(h, k)| {
-            HEX_CORNER_NEIGHBORS[k].iter().all(|&n| {
-                let p = self.hex.positions[self.hex.hexes[h][n]];
-                let (before, after) = ((p - x).norm(), (p - y).norm());
-                after >= self.shortest || after >= before
-            })
-        })
-    }
-
-    /// The projection of `y` to where the vertex may be, or `None` where
-    /// it may not go (another sheet of the surface, too near a crease or a
-    /// corner, off the crease it follows).
-    fn admit(&self, x: &Vec3, y: Vec3, line: &Line, hints: &mut Hints) -> Option<Vec3> {
-        let Line { dir, normal, reach } = line;
-        let step = (y - x).norm();
-        let within = |p: Vec3| ((p - self.start).norm() <= *reach).then_some(p);
-        match self.freedom {
-            Freedom::Free => Some(y),
-            Freedom::Cut { reach } => ((y - self.start).norm() <= reach).then_some(y),
-            Freedom::Released { foot, depth } => ((y - foot).norm() <= depth).then_some(y),
-            Freedom::Fixed => None,
-            Freedom::Surface { crease_guard } => {
-                let q = self.query?;
-                let mut hint = hints.surface;
-                let (p, n) = q.project(&y, &mut hint);
-                // Across a thin wall the other side is near too, facing away.
-                let jumped = (p - x).norm() > 2.0 * step || n.dot(normal) < SAME_DIRECTION;
-                if jumped || q.crease_distance(&p, &mut hints.crease) < crease_guard {
-                    return None;
-                }
-                hints.surface = hint;
-                within(p)
-            }
-            Freedom::Crease { corner_guard } => {
-                let q = self.query?;
-                let (p, along) = q.project_to_crease(&y, &mut hints.crease)?;
-                let jumped = (p - x).norm() > 2.0 * step;
-                // Still the same crease: its direction as the one stepped along.
-                let same = along.dot(dir).abs() > SAME_DIRECTION;
-                if jumped || !same || q.corner_distance(&p, &mut hints.corner) < corner_guard {
-                    return None;
-                }
-                within(p)
-            }
-        }
-    }
-
-    /// The allowed direction of steepest ascent of [`Mover::value`] at `x`,
-    /// with the surface normal there (zero off the surface).
-    fn direction(&self, x: &Vec3, h: f64, hints: &mut Hints) -> Option<(Vec3, Vec3)> {
-        let delta = 1e-5 * h;
-        let mut g = Vec3::zeros();
-        for j in 0..3 {
-            let (mut a, mut b) = (*x, *x);
-            a[j] += delta;
-            b[j] -= delta;
-            g[j] = (self.value(&a) - self.value(&b)) / (2.0 * delta);
-        }
-        let mut normal = Vec3::zeros();
-        let g = match self.freedom {
-            Freedom::Free | Freedom::Cut { .. } | Freedom::Released { .. } => g,
-            Freedom::Fixed => return None,
-            Freedom::Surface { .. } => {
-                normal = self.query?.project(x, &mut hints.surface).1;
-                g - normal * normal.dot(&g)
-            }
-            Freedom::Crease { .. } => {
-                let (_, t) = self.query?.project_to_crease(x, &mut hints.crease)?;
-                t * t.dot(&g)
-            }
-        };
-        let len = g.norm();
-        (len.is_finite() && len > 0.0).then(|| (g / len, normal))
-    }
-
-    /// The first position along the ascent direction, halving from 0.3
-    /// local edge lengths, that keeps every hex above the threshold there
-    /// and, for the worst hex, keeps the minimum around `v` and raises the
-    /// soft minimum; for the mean, leaves no hex below the threshold worse,
-    /// raises the sum and keeps the volume within the guard. With the new
-    /// scaled Jacobians of the hexes around and the volume change.
-    fn best_move(&self, v: usize, sj: &[f64], hints: &mut Hints) -> Option<(Vec3, Vec<f64>, f64)> {
-        let x = self.hex.positions[v];
-        let h = local_length(self.hex, self.around, v);
-        if h.is_nan() || h <= 0.0 {
-            return None;
-        }
-        let old: Vec<f64> = self.around.iter().map(|&(hh, _)| sj[hh]).collect();
-        let old_min = old.iter().copied().fold(f64::INFINITY, f64::min);
-        let old_soft = soft_min(&old);
-        let old_sum: f64 = old.iter().sum();
-        let (dir, normal) = self.direction(&x, h, hints)?;
-        let line = Line {
-            dir,
-            normal,
-            reach: BOUNDARY_REACH * h,
-        };
-        let mut t = 0.3 * h;
-        for _ in 0..HALVINGS {
-            if let Some(y) = self.admit(&x, x + dir * t, &line, hints) {
-                let new = self.jacobians(&y);
-                let new_min = new.iter().copied().fold(f64::INFINITY, f64::min);
-                let kept = new
-                    .iter()
-                    .zip(&old)
-                    .all(|(n, o)| *o < self.below || *n >= self.below);
-                // A hex the vertex cannot change (its worst frame away from
-                // the vertex) keeps its value only to rounding.
-                let rises = match self.objective {
-                    Objective::WorstHex => {
-                        new_min >= old_min - ROUNDING && soft_min(&new) > old_soft
-                    }
-                    Objective::Mean(_) => {
-                        let poor_held = new
-                            .iter()
-                            .zip(&old)
-                            .all(|(n, o)| *o >= self.below || *n >= o - ROUNDING);
-                        poor_held && new.iter().sum::<f64>() > old_sum
-                    }
-                };
-                if kept && rises && self.edges_kept(&x, &y) {
-                    let dv = self.volume.map_or(0.0, |_| self.volume_change(&x, &y));
-                    let within = self
-                        .volume
-                        .is_none_or(|(now, input, allowed)| (now + dv - input).abs() <= allowed);
-                    if within {
-                        return Some((y, new, dv));
-                    }
-                }
-            }
-            t *= 0.5;
-        }
-        None
-    }
-}
-
-/// The line search of one vertex: its unit direction, the surface normal
-/// where it starts (zero off the surface), and how far from where the
-/// ascent found it the vertex may end.
-struct Line {
-    dir: Vec3,
-    normal: Vec3,
-    reach: f64,
-}
-
-/// Cosine (of the default feature angle, 35 degrees) above which two
-/// directions count as the same: a projected crease segment as the crease
-/// stepped along, and two surface normals as one sheet (a vertex at least
-/// [`CREASE_GAP`] from any crease sees no sharper turn within one step;
-/// across a thin wall the normal faces the other way).
-const SAME_DIRECTION: f64 = 0.819;
-
-/// A smooth lower bound of the minimum: min - ln(sum exp(-k (s - min))) / k.
-fn soft_min(values: &[f64]) -> f64 {
-    let m = values.iter().copied().fold(f64::INFINITY, f64::min);
-    if !m.is_finite() {
-        return m;
-    }
-    let sum: f64 = values.iter().map(|s| (-SHARPNESS * (s - m)).exp()).sum();
-    m - sum.ln() / SHARPNESS
-}
-
 #[cfg(test)]
 mod tests {
-    use super::*;
-    use crate::test_meshes::{grid, mean_sj, min_sj, no_cancel, surface_of};
+    use polycube_mesh::Vec3;
 
-    #[test]
-    fn the_soft_minimum_is_below_the_minimum_and_close_to_it() {
-        let s = [0.3, 0.9, 0.95];
-        let m = soft_min(&s);
-        assert!(m <= 0.3 && m > 0.3 - 1e-6, "{m}");
-        // Two equal worst values: ln 2 / 30 below.
-        let m = soft_min(&[0.3, 0.3]);
-        assert!((m - (0.3 - 2f64.ln() / SHARPNESS)).abs() < 1e-15);
-    }
+    use super::*;
+    use crate::ascent_step::ROUNDING;
+    use crate::smoothing::local_length;
+    use crate::test_meshes::{grid, mean_sj, min_sj, no_cancel, surface_of};
+    use crate::vertex_freedom::{CUT_REACH, Hints};
 
     #[test]
     fn a_skewed_interior_vertex_goes_back_to_the_centre() {
