@@ -164,12 +164,17 @@ fn main() {
                 FoldoverFreeEnergy::new(mesh.mesh(), chart, map, options.lambda, Reference::Input)
                     .unwrap();
             let mut g = vec![Vec3::zeros(); map.len()];
-            let (c0, mut e) = (cpu_seconds(), 0.0);
+            let mut scratch = Default::default();
+            let (c0, t0, mut e) = (cpu_seconds(), Instant::now(), 0.0);
             for _ in 0..200 {
-                e += energy.value_and_gradient(map, 0.1, &mut g);
+                e += energy.value_and_gradient_with(map, 0.1, &mut g, &mut scratch);
             }
-            let per_tet = (cpu_seconds() - c0) / 200.0 / mesh.mesh().tet_count() as f64 * 1e9;
-            println!("{name:<13} energy and gradient: {per_tet:.1} CPU ns per tet (sum {e:.3})");
+            let per_eval = 200.0 * mesh.mesh().tet_count() as f64 / 1e9;
+            let wall = t0.elapsed().as_secs_f64() / per_eval;
+            let cpu = (cpu_seconds() - c0) / per_eval;
+            println!(
+                "{name:<13} energy and gradient: {wall:.1} wall and {cpu:.1} CPU ns per tet (sum {e:.3})"
+            );
         }
         let start = Instant::now();
         let cpu = cpu_seconds();

@@ -15,7 +15,9 @@
 //! `SCALING_TETS=50000,200000` chooses the sizes (TetGen's count, within
 //! 15%; the pipeline's count after the Sec. 3 split is the one printed and
 //! fitted). Repair runs with `allow_inverted=true` so every stage is timed;
-//! the `result` line says how many tets stayed inverted.
+//! the `result` line says how many tets stayed inverted, and the `verdict`
+//! line whether the one attempt timed is valid (the runner would refine an
+//! invalid one, so a row is then not the whole of a `polycube run`).
 //! `SCALING_AS_IS=1` runs each MODEL (a tet mesh, e.g. one saved as below)
 //! as it is, once, without TetGen.
 //! `SCALING_SAVE=DIR` also writes each size's TetGen mesh to
@@ -206,6 +208,18 @@ fn run_stages(mut state: PipelineState, mut measures: Vec<Measure>) {
         r["hex"]["min_scaled_jacobian"],
         r["alignment"]["patches"]
     );
+    // One attempt at the default size, as timed: the runner's verdict on
+    // it (an invalid one `polycube run` would refine or fail, and the
+    // rows above would not be its whole time).
+    match polycube_pipeline::verdict::verdict(&state.report) {
+        Some(v) if v.valid => println!("verdict valid ({} labels)", v.labels),
+        Some(v) => println!(
+            "verdict invalid ({} labels): {}",
+            v.labels,
+            v.reasons.join("; ")
+        ),
+        None => println!("verdict none (no hex mesh)"),
+    }
     // What the time per tet is made of, for the slopes: work counts of the
     // two stages that grow fastest.
     let l = &r["labeling"];
@@ -324,6 +338,7 @@ fn parse(text: &str) -> (usize, Vec<Measure>, Vec<String>) {
             }),
             _ if line.starts_with("failed ")
                 || line.starts_with("result ")
+                || line.starts_with("verdict ")
                 || line.starts_with("work ")
                 || line.starts_with("sav") =>
             {
