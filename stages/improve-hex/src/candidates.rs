@@ -86,6 +86,17 @@ pub(crate) enum LayerKind {
     Whole,
 }
 
+impl LayerKind {
+    /// The name the report's `candidates` give it.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            LayerKind::None => "unpadded",
+            LayerKind::Local => "locally_padded",
+            LayerKind::Whole => "padded",
+        }
+    }
+}
+
 /// The boundary layer a candidate gets.
 #[derive(Clone, Copy)]
 enum Layer<'a> {
@@ -281,11 +292,7 @@ pub(crate) fn best_candidate(
     };
     let mut tried = serde_json::Map::new();
     for c in &candidates {
-        let name = match c.layer() {
-            LayerKind::None => "unpadded",
-            LayerKind::Local => "locally_padded",
-            LayerKind::Whole => "padded",
-        };
+        let name = c.layer().name();
         tried.insert(format!("{name}_min_scaled_jacobian"), finite(c.min));
         tried.insert(format!("{name}_mean_scaled_jacobian"), finite(c.mean));
     }

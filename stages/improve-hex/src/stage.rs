@@ -17,7 +17,8 @@
 //! `pad = always` forces the whole layer, `pad = false` never adds one.
 //! Before all that, `crease_snapping` puts hex edges on the input creases
 //! the extracted boundary cuts across; when the best candidate's worst hex
-//! then misses the target, the candidates of the unsnapped mesh compete too.
+//! then misses the target, the unsnapped mesh's candidate with the layer
+//! that won competes too.
 //! When the written mesh then misses the Hausdorff target, the mesh whose
 //! snap also takes the worst left crease's path end to its corner competes
 //! (`reach_corners`). Last, on the mesh chosen,
@@ -232,8 +233,8 @@ impl Start<'_> {
     }
 
     /// The best candidate of the snapped mesh (or of `raw` without one), the
-    /// unsnapped mesh's competing when the snapped one misses the target,
-    /// then the release.
+    /// unsnapped mesh's (with the layer that won) competing when the snapped
+    /// one misses the target, then the release.
     fn improve_snapped(
         &self,
         snapped: Option<&HexMesh>,
@@ -253,15 +254,23 @@ impl Start<'_> {
         // The snap fixes vertices on creases, and those can hold the layer
         // and the ascent back elsewhere (rocker at 57K tets: 0.30 against
         // 0.38); when the worst hex misses the target, the extracted mesh
-        // competes too.
+        // competes too, with the layer that won on the snapped one: the
+        // snap moves vertices along a few creases, not where the layer goes
+        // (ribbed_bracket: the unpadded mesh wins both ways, and its two
+        // padded candidates cost 1.1-1.3 s each).
         let target = options.smoothing.target;
         let mut snap_kept = snapped.is_some();
         if snap_kept && best.min < target {
+            let layer = only.or(Some(best.layer()));
             let (unsnapped, _) =
-                best_candidate(raw, raw_min, surface, diagonal, options, only, cancelled)?;
+                best_candidate(raw, raw_min, surface, diagonal, options, layer, cancelled)?;
             tried.insert(
                 "without_snapping_min_scaled_jacobian".into(),
                 finite(unsnapped.min),
+            );
+            tried.insert(
+                "without_snapping_layer".into(),
+                unsnapped.layer().name().into(),
             );
             if unsnapped.key(target) > best.key(target) {
                 best = unsnapped;

@@ -515,10 +515,11 @@ fn a_mean_below_the_target_is_raised_past_it() {
 }
 
 /// When the snapped mesh's worst hex misses the target, the extracted mesh
-/// competes too and the better worst hex wins. With a target no candidate
-/// reaches (0.99), on the nut the unsnapped mesh's worst hex (about 0.52)
-/// beats the snapped one's (about 0.48), so the snap is not kept and the
-/// result is the mesh `snap_creases = false` gives.
+/// competes too, with the layer that won on the snapped one, and the
+/// better worst hex wins. With a target no candidate reaches (0.99), on the
+/// nut the unsnapped mesh's worst hex (about 0.52) beats the snapped one's
+/// (about 0.48), so the snap is not kept and the result is the mesh
+/// `snap_creases = false` gives.
 #[test]
 fn a_snap_that_costs_the_worst_hex_below_the_target_is_not_kept() {
     let Some((_, state)) = extracted("nut") else {
@@ -533,6 +534,14 @@ fn a_snap_that_costs_the_worst_hex_below_the_target_is_not_kept() {
     let snapped = f(&section["candidates"]["unpadded_min_scaled_jacobian"]);
     let without = f(&section["candidates"]["without_snapping_min_scaled_jacobian"]);
     assert!(without > snapped, "{}", section["candidates"]);
+    // The snapped mesh's best is unpadded (no layer was tried, or none
+    // won), so only the unpadded mesh is built without the snap.
+    assert_eq!(section["padded"], false, "{section}");
+    assert_eq!(
+        section["candidates"]["without_snapping_layer"], "unpadded",
+        "{}",
+        section["candidates"]
+    );
     assert_eq!(section["crease_snapping"]["kept"], false, "{section}");
     options.snap_creases = false;
     let unsnapped = polycube_improve_hex::improve(&state, raw, &options, &no_cancel).unwrap();
