@@ -24,7 +24,7 @@ use crate::worst_hex::{AscentOptions, raise_minimum};
 pub const GOOD_MEAN: f64 = 0.93;
 
 /// The first part of [`choice_key`] of a candidate that reaches both targets.
-pub(crate) const BOTH_TARGETS: u8 = 2;
+const BOTH_TARGETS: u8 = 2;
 
 /// What candidates are compared by, the larger the better: the targets
 /// reached (none; the worst hex at `target`; that and a mean of
