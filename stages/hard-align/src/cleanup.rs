@@ -70,6 +70,59 @@ struct Context<'a> {
     mean_edge: f64,
 }
 
+impl<'a> Context<'a> {
+    fn new(mesh: &'a TetMesh, cut: &Cut, graph: &'a BoundaryGraph, map: &'a [Vec3]) -> Self {
+        let conn = mesh.conn();
+        let corners: Vec<[usize; 3]> = conn
+            .boundary
+            .iter()
+            .map(|b| b.vertices.map(|v| cut.chart.corner(mesh.tets(), b.tet, v)))
+            .collect();
+        let mut normals = Vec::with_capacity(corners.len());
+        let mut areas = Vec::with_capacity(corners.len());
+        let mut edge_sum = 0.0;
+        for c in &corners {
+            let n = (map[c[1]] - map[c[0]]).cross(&(map[c[2]] - map[c[0]]));
+            areas.push(0.5 * n.norm());
+            normals.push(if n.norm() > 0.0 { n.normalize() } else { n });
+            edge_sum += (map[c[1]] - map[c[0]]).norm();
+        }
+        let mean_edge = if corners.is_empty() {
+            0.0
+        } else {
+            edge_sum / corners.len() as f64
+        };
+        Context {
+            mesh,
+            graph,
+            corners,
+            normals,
+            areas,
+            map,
+            mean_edge,
+        }
+    }
+}
+
+/// Labels the realizability trial rejected, with the runs of their borders
+/// that turn back just before a corner removed ([`end_reversals`]); returns
+/// the new labels and (runs removed, facets moved). Like the clean-up it
+/// reads the stage I `map`.
+pub fn remove_end_reversals(
+    mesh: &TetMesh,
+    cut: &Cut,
+    graph: &BoundaryGraph,
+    rotations: &[CubeRotation],
+    labels: &[Axis],
+    map: &[Vec3],
+) -> (Vec<Axis>, usize, usize) {
+    let ctx = Context::new(mesh, cut, graph, map);
+    let mut labels = labels.to_vec();
+    let patches = find_patches(mesh, cut, graph, rotations, &labels);
+    let (runs, moved) = end_reversals::end_reversals(&ctx, &patches, &mut labels);
+    (labels, runs, moved)
+}
+
 /// Cleans `labels` (one per boundary facet) up; `graph` is built for the
 /// transition `rotations`, `map` is the stage I map per chart vertex. Returns the new labels and what changed.
 pub fn clean_up(
@@ -80,35 +133,7 @@ pub fn clean_up(
     labels: &[Axis],
     map: &[Vec3],
 ) -> (Vec<Axis>, CleanupReport) {
-    let conn = mesh.conn();
-    let corners: Vec<[usize; 3]> = conn
-        .boundary
-        .iter()
-        .map(|b| b.vertices.map(|v| cut.chart.corner(mesh.tets(), b.tet, v)))
-        .collect();
-    let mut normals = Vec::with_capacity(corners.len());
-    let mut areas = Vec::with_capacity(corners.len());
-    let mut edge_sum = 0.0;
-    for c in &corners {
-        let n = (map[c[1]] - map[c[0]]).cross(&(map[c[2]] - map[c[0]]));
-        areas.push(0.5 * n.norm());
-        normals.push(if n.norm() > 0.0 { n.normalize() } else { n });
-        edge_sum += (map[c[1]] - map[c[0]]).norm();
-    }
-    let mean_edge = if corners.is_empty() {
-        0.0
-    } else {
-        edge_sum / corners.len() as f64
-    };
-    let ctx = Context {
-        mesh,
-        graph,
-        corners,
-        normals,
-        areas,
-        map,
-        mean_edge,
-    };
+    let ctx = Context::new(mesh, cut, graph, map);
     let mut labels = labels.to_vec();
     let mut report = CleanupReport::default();
     const MAX_PASSES: usize = 8;
@@ -234,6 +259,8 @@ fn transported_labels(
     assigned.into_iter().collect()
 }
 
+#[path = "end_reversals.rs"]
+mod end_reversals;
 #[path = "turning_points.rs"]
 mod turning;
 use turning::turning_points;

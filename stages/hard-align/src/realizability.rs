@@ -18,6 +18,15 @@
 //! 3. the better of the two: realizable first, then fewer tets left
 //!    inverted, then the first.
 //!
+//! When neither passes, each is tried once more with the border runs that
+//! turn back just before a corner removed (the clean-up's
+//! [`crate::cleanup::remove_end_reversals`]), and those attempts compete
+//! too. Only then: a run like that is usually harmless (the map shortens
+//! it), so labels that pass keep theirs and no second trial is spent;
+//! where it is not, at a web running into a boss on a remeshed part, it is
+//! what leaves the tets inverted (rocker-50k refilled by TetGen at 73K
+//! tets: the extrinsic labels leave 10, without their two runs none).
+//!
 //! The trial's map is not kept: quantization re-solves the map from the
 //! aligned system anyway, and the `repair` stage repairs that one.
 
@@ -98,15 +107,48 @@ impl Trial {
         self.inverted_after == 0
     }
 
-    fn to_json(&self, source: LabelSource) -> serde_json::Value {
+    /// Realizable first, then fewer tets left inverted.
+    fn better_than(&self, other: &Trial) -> bool {
+        (self.realizable(), std::cmp::Reverse(self.inverted_after))
+            > (other.realizable(), std::cmp::Reverse(other.inverted_after))
+    }
+}
+
+/// Border runs removed from a labelling before its second trial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EndReversals {
+    /// Runs removed.
+    pub runs: usize,
+    /// Facets relabelled.
+    pub facets: usize,
+}
+
+/// One labelling tried.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Attempt {
+    /// Where the labels came from.
+    pub labels: LabelSource,
+    /// The border runs removed from them first (`None`: as they came).
+    pub end_reversals: Option<EndReversals>,
+    /// The trial of their map.
+    pub trial: Trial,
+}
+
+impl Attempt {
+    fn to_json(&self) -> serde_json::Value {
+        let t = &self.trial;
         serde_json::json!({
-            "labels": source.name(),
-            "inverted": self.inverted_before,
-            "inverted_after_trial": self.inverted_after,
-            "trial_ran": self.ran,
-            "trial_stop": self.stop,
-            "trial_iterations": self.iterations,
-            "trial_s": self.seconds,
+            "labels": self.labels.name(),
+            "end_reversals": self.end_reversals.map(|e| serde_json::json!({
+                "runs": e.runs,
+                "facets": e.facets,
+            })),
+            "inverted": t.inverted_before,
+            "inverted_after_trial": t.inverted_after,
+            "trial_ran": t.ran,
+            "trial_stop": t.stop,
+            "trial_iterations": t.iterations,
+            "trial_s": t.seconds,
         })
     }
 }
@@ -116,10 +158,12 @@ impl Trial {
 pub struct Realizability {
     /// The labels kept.
     pub chosen: LabelSource,
+    /// Whether the kept labels are the ones with their end runs removed.
+    pub end_reversals_removed: bool,
     /// Whether the kept labels passed the trial.
     pub realizable: bool,
-    /// Each attempt in order, with its trial.
-    pub attempts: Vec<(LabelSource, Trial)>,
+    /// Each attempt in order.
+    pub attempts: Vec<Attempt>,
 }
 
 impl Realizability {
@@ -128,8 +172,9 @@ impl Realizability {
         serde_json::json!({
             "labels": self.chosen.name(),
             "fallback": self.chosen != LabelSource::Input,
+            "end_reversals_removed": self.end_reversals_removed,
             "realizable": self.realizable,
-            "attempts": self.attempts.iter().map(|(s, t)| t.to_json(*s)).collect::<Vec<_>>(),
+            "attempts": self.attempts.iter().map(Attempt::to_json).collect::<Vec<_>>(),
         })
     }
 }
@@ -245,46 +290,153 @@ pub fn align_realizably(
         quaternions,
         map,
     };
-    let mut best = align(state, input, options, cancelled)?;
+    let first = align(state, input, options, cancelled)?;
     if !options.trial_repair {
-        return Ok(best);
+        return Ok(first);
     }
-    let trial = trial_repair(state, &best, cancelled)?;
-    let mut attempts = vec![(LabelSource::Input, trial.clone())];
-    let mut chosen = (LabelSource::Input, trial);
-    if !chosen.1.realizable() && options.fallback_extrinsic {
-        if let Some((labels, field, positions)) = extrinsic_input(state) {
-            cancelled()?;
-            let input = Stage2Input {
-                labels: &labels,
-                quaternions: &field,
-                map: &positions,
-            };
-            // The extrinsic frame is the world's: re-solving a smooth field
-            // for its labels would make it intrinsic again.
-            let fallback_options = HardAlignOptions {
-                resolve_field: false,
-                ..*options
-            };
-            let mut other = align(state, input, &fallback_options, cancelled)?;
-            let t = trial_repair(state, &other, cancelled)?;
-            attempts.push((LabelSource::Extrinsic, t.clone()));
-            let better = (t.realizable(), std::cmp::Reverse(t.inverted_after))
-                > (
-                    chosen.1.realizable(),
-                    std::cmp::Reverse(chosen.1.inverted_after),
-                );
-            if better {
-                other.quaternions = Some(field);
-                best = other;
-                chosen = (LabelSource::Extrinsic, t);
-            }
+    let mut tried = Tried::default();
+    tried.add(state, first, LabelSource::Input, None, cancelled)?;
+    let extrinsic = if !tried.realizable() && options.fallback_extrinsic {
+        extrinsic_input(state)
+    } else {
+        None
+    };
+    // The extrinsic frame is the world's: re-solving a smooth field for its
+    // labels would make it intrinsic again.
+    let fallback_options = HardAlignOptions {
+        resolve_field: false,
+        ..*options
+    };
+    let extrinsic_input = extrinsic
+        .as_ref()
+        .map(|(labels, field, positions)| Stage2Input {
+            labels,
+            quaternions: field,
+            map: positions,
+        });
+    if let Some(input) = extrinsic_input {
+        cancelled()?;
+        let mut other = align(state, input, &fallback_options, cancelled)?;
+        other.quaternions = Some(input.quaternions.to_vec());
+        tried.add(state, other, LabelSource::Extrinsic, None, cancelled)?;
+    }
+    // Only labels that failed, and only while none passed: the runs cost a
+    // second trial, and labels that pass keep theirs.
+    for i in 0..tried.attempts.len() {
+        if tried.realizable() {
+            break;
+        }
+        let (source, input, options) = match tried.attempts[i].labels {
+            LabelSource::Input => (LabelSource::Input, input, options),
+            LabelSource::Extrinsic => match extrinsic_input {
+                Some(e) => (LabelSource::Extrinsic, e, &fallback_options),
+                None => continue,
+            },
+        };
+        if let Some((retouched, runs)) =
+            without_end_reversals(state, &tried.results[i], &input, options, cancelled)?
+        {
+            tried.add(state, retouched, source, Some(runs), cancelled)?;
         }
     }
-    best.realizability = Some(Realizability {
-        chosen: chosen.0,
-        realizable: chosen.1.realizable(),
-        attempts,
-    });
-    Ok(best)
+    Ok(tried.into_best())
+}
+
+/// The labellings tried so far, each with its stage II result.
+#[derive(Default)]
+struct Tried {
+    attempts: Vec<Attempt>,
+    results: Vec<HardAlignResult>,
+}
+
+impl Tried {
+    fn add(
+        &mut self,
+        state: &PipelineState,
+        result: HardAlignResult,
+        labels: LabelSource,
+        end_reversals: Option<EndReversals>,
+        cancelled: &dyn Fn() -> Result<(), StageError>,
+    ) -> Result<(), StageError> {
+        let trial = trial_repair(state, &result, cancelled)?;
+        self.attempts.push(Attempt {
+            labels,
+            end_reversals,
+            trial,
+        });
+        self.results.push(result);
+        Ok(())
+    }
+
+    fn realizable(&self) -> bool {
+        self.attempts.iter().any(|a| a.trial.realizable())
+    }
+
+    /// The best result (realizable first, then fewer tets left inverted,
+    /// then the earliest), with the report of every attempt.
+    fn into_best(mut self) -> HardAlignResult {
+        let mut kept = 0;
+        for (i, a) in self.attempts.iter().enumerate() {
+            if a.trial.better_than(&self.attempts[kept].trial) {
+                kept = i;
+            }
+        }
+        let chosen = &self.attempts[kept];
+        let realizability = Realizability {
+            chosen: chosen.labels,
+            end_reversals_removed: chosen.end_reversals.is_some(),
+            realizable: chosen.trial.realizable(),
+            attempts: self.attempts,
+        };
+        let mut best = self.results.swap_remove(kept);
+        best.realizability = Some(realizability);
+        best
+    }
+}
+
+/// `result`'s labels (aligned from `input`) with the border runs that turn
+/// back just before a corner removed
+/// ([`crate::cleanup::remove_end_reversals`]), aligned again; `None` when
+/// they have no such run.
+fn without_end_reversals(
+    state: &PipelineState,
+    result: &HardAlignResult,
+    input: &Stage2Input,
+    options: &HardAlignOptions,
+    cancelled: &dyn Fn() -> Result<(), StageError>,
+) -> Result<Option<(HardAlignResult, EndReversals)>, StageError> {
+    let Some(cut) = state.cut.as_deref() else {
+        return Ok(None);
+    };
+    let mesh = state.mesh.mesh();
+    let rotations = &result.rounded.rotations;
+    let graph = crate::seams::BoundaryGraph::build(mesh, Some(cut), rotations)?;
+    let (labels, runs, facets) = crate::cleanup::remove_end_reversals(
+        mesh,
+        cut,
+        &graph,
+        rotations,
+        &result.labels,
+        input.map,
+    );
+    if facets == 0 {
+        return Ok(None);
+    }
+    cancelled()?;
+    let retouched = Stage2Input {
+        labels: &labels,
+        quaternions: result.quaternions.as_deref().unwrap_or(input.quaternions),
+        map: input.map,
+    };
+    // The clean-up ran on these labels already, and its rules would take
+    // the moved corners back.
+    let retouched_options = HardAlignOptions {
+        cleanup: false,
+        ..*options
+    };
+    let mut other = align(state, retouched, &retouched_options, cancelled)?;
+    if other.quaternions.is_none() {
+        other.quaternions = result.quaternions.clone();
+    }
+    Ok(Some((other, EndReversals { runs, facets })))
 }

@@ -1,6 +1,7 @@
 //! The polycube conditions, their repair and the realizability fallback on
 //! the shared cube, with labels broken here on purpose.
 
+use polycube_mesh::Vec3;
 use polycube_pipeline::{Axis, PipelineState};
 
 use crate::label_repair::{Surface, repair_labels};
@@ -30,22 +31,25 @@ fn violations(state: &PipelineState, labels: &[Axis]) -> Vec<Violation> {
     check(mesh, &graph, labels, &patches).violations
 }
 
-/// The facets of the top face (+z) whose centroid has x above `x`.
-fn top_facets_beyond(state: &PipelineState, x: f64) -> Vec<usize> {
+/// The boundary facets of `state`'s mesh whose centroid `keep` accepts.
+fn facets_where(state: &PipelineState, keep: impl Fn(usize, Vec3) -> bool) -> Vec<usize> {
     let mesh = state.mesh.mesh();
-    let labels = labels_of(state);
     (mesh.conn().boundary.iter().enumerate())
         .filter(|(b, f)| {
-            let c = f
+            let sum = f
                 .vertices
                 .iter()
-                .map(|&v| mesh.positions()[v].x)
-                .sum::<f64>()
-                / 3.0;
-            labels[*b] == Axis::PosZ && c > x
+                .fold(Vec3::zeros(), |s, &v| s + mesh.positions()[v]);
+            keep(*b, sum / 3.0)
         })
         .map(|(b, _)| b)
         .collect()
+}
+
+/// The facets of the top face (+z) whose centroid has x above `x`.
+fn top_facets_beyond(state: &PipelineState, x: f64) -> Vec<usize> {
+    let labels = labels_of(state);
+    facets_where(state, |b, c| labels[b] == Axis::PosZ && c.x > x)
 }
 
 #[test]
@@ -130,7 +134,7 @@ fn unrealizable_labels_are_caught_by_the_trial_and_replaced_by_the_fallback() {
     let kept = hard_align(&state, &strict, &|| Ok(())).unwrap();
     let r = kept.realizability.as_ref().unwrap();
     assert!(!r.realizable && r.chosen == LabelSource::Input, "{r:?}");
-    assert!(r.attempts[0].1.inverted_after > 0);
+    assert!(r.attempts[0].trial.inverted_after > 0);
 
     let with_fallback = HardAlignOptions {
         repair_labels: false,
@@ -163,4 +167,63 @@ fn realizable_labels_pass_the_trial_without_a_fallback() {
         "{z:?}"
     );
     assert!(r.validity.is_valid());
+}
+
+/// The rocker's boss where the web's +y side runs into it (the boss at 53
+/// degrees around its axis), above and below the web.
+fn boss_beside_the_web(state: &PipelineState) -> Vec<usize> {
+    facets_where(state, |_, c| {
+        let r = (c.x * c.x + c.y * c.y).sqrt();
+        let angle = c.y.atan2(c.x).to_degrees();
+        (r - 1.0).abs() < 0.05 && (c.z > 0.8 || c.z < 0.2) && (40.0..53.0).contains(&angle)
+    })
+}
+
+#[test]
+fn a_border_that_turns_back_before_its_corner_gets_the_corner_moved_to_the_turn() {
+    // The rocker labelled by its normals: where the web's +y side runs into
+    // the boss, the boss faces +y too up to 45 degrees, so the +y|+z border
+    // of the web's top runs along the web to the boss and then back along
+    // the boss, a little, to the corner where +x starts; below the web the
+    // same with -z.
+    let Some(state) = extrinsic_state("rocker.mesh") else {
+        return;
+    };
+    let labels = labels_of(&state);
+    let mesh = state.mesh.mesh();
+    let cut = state.cut.as_deref().unwrap();
+    let field = state.quaternions.as_deref().unwrap();
+    let rotations = crate::round_transitions(mesh, cut, field)
+        .unwrap()
+        .rotations;
+    let graph = BoundaryGraph::build(mesh, Some(cut), &rotations).unwrap();
+    let map = state.map.as_deref().unwrap();
+    let (fixed, runs, moved) =
+        crate::cleanup::remove_end_reversals(mesh, cut, &graph, &rotations, &labels, map);
+    // Both runs go: the boss's facets there take the +x of the boss beyond,
+    // so the corners sit where the web meets the boss; nothing else moves.
+    let boss = boss_beside_the_web(&state);
+    let changed: Vec<usize> = (0..labels.len())
+        .filter(|&b| fixed[b] != labels[b])
+        .collect();
+    assert_eq!((runs, moved), (2, changed.len()), "{changed:?}");
+    assert!(changed.len() >= 2, "{changed:?}");
+    assert!(
+        changed
+            .iter()
+            .all(|b| boss.contains(b) && fixed[*b] == Axis::PosX),
+        "changed {changed:?}, the boss beside the web {boss:?}"
+    );
+    let heights: Vec<bool> = changed
+        .iter()
+        .map(|&b| mesh.positions()[mesh.conn().boundary[b].vertices[0]].z > 0.5)
+        .collect();
+    assert!(
+        heights.contains(&true) && heights.contains(&false),
+        "{heights:?}"
+    );
+    // Done: the labels it gives have no such run left.
+    let (_, again, _) =
+        crate::cleanup::remove_end_reversals(mesh, cut, &graph, &rotations, &fixed, map);
+    assert_eq!(again, 0);
 }

@@ -15,19 +15,20 @@ use crate::patches::Patches;
 /// One border edge: the facet on the lower-numbered patch's side, the facet
 /// across, and the edge's mesh vertices.
 #[derive(Debug, Clone, Copy)]
-struct BorderEdge {
-    near: usize,
-    far: usize,
-    ends: [usize; 2],
-    dimension: usize,
+pub(super) struct BorderEdge {
+    pub(super) near: usize,
+    pub(super) far: usize,
+    pub(super) ends: [usize; 2],
+    pub(super) dimension: usize,
 }
 
-/// Resolves prominent turning points; returns (turning points, facets moved).
-pub(super) fn turning_points(
+/// The border edges between each pair of patches (lower-numbered first)
+/// whose labels lie along different axes, within one chart.
+pub(super) fn borders(
     ctx: &Context,
     patches: &Patches,
-    labels: &mut [Axis],
-) -> (usize, usize) {
+    labels: &[Axis],
+) -> BTreeMap<(usize, usize), Vec<BorderEdge>> {
     let conn = ctx.mesh.conn();
     let mut borders: BTreeMap<(usize, usize), Vec<BorderEdge>> = BTreeMap::new();
     for b in 0..labels.len() {
@@ -48,7 +49,21 @@ pub(super) fn turning_points(
             });
         }
     }
-    let threshold = 2.0 * ctx.mean_edge;
+    borders
+}
+
+/// Turning points less prominent than this, in mean edge lengths, are
+/// left: jagged borders of rounding have them everywhere.
+pub(super) const PROMINENCE: f64 = 2.0;
+
+/// Resolves prominent turning points; returns (turning points, facets moved).
+pub(super) fn turning_points(
+    ctx: &Context,
+    patches: &Patches,
+    labels: &mut [Axis],
+) -> (usize, usize) {
+    let borders = borders(ctx, patches, labels);
+    let threshold = PROMINENCE * ctx.mean_edge;
     let mut changed = vec![false; labels.len()];
     let (mut turns, mut moved) = (0, 0);
     for edges in borders.values() {
@@ -96,7 +111,7 @@ pub(super) fn turning_points(
 
 /// Splits border edges into vertex chains `(vertex, edge giving its frame)`,
 /// cut where the border branches or the chart changes.
-fn chains(ctx: &Context, edges: &[BorderEdge]) -> Vec<Vec<(usize, usize)>> {
+pub(super) fn chains(ctx: &Context, edges: &[BorderEdge]) -> Vec<Vec<(usize, usize)>> {
     let mut at: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
     for (i, e) in edges.iter().enumerate() {
         for v in e.ends {
