@@ -321,10 +321,14 @@ pub fn align_realizably(
         tried.add(state, other, LabelSource::Extrinsic, None, cancelled)?;
     }
     // Only labels that failed, and only while none passed: the runs cost a
-    // second trial, and labels that pass keep theirs.
+    // second trial, and labels that pass keep theirs. A map too far off to
+    // be tried is not a matter of a few facets at corners.
     for i in 0..tried.attempts.len() {
         if tried.realizable() {
             break;
+        }
+        if !tried.attempts[i].trial.ran {
+            continue;
         }
         let (source, input, options) = match tried.attempts[i].labels {
             LabelSource::Input => (LabelSource::Input, input, options),
