@@ -14,6 +14,10 @@
 //!   beyond half the prominence is relabelled `+-c`, so the border meets a
 //!   `c` face at corners instead of folding.
 //!
+//! One more rule runs on its own, only on labels the realizability trial
+//! rejected ([`remove_end_reversals`]): a border that turns back just
+//! before it ends at a corner, by less than the turning-point prominence.
+//!
 //! Opposite labels in contact and the other conditions of a polycube are left
 //! to [`crate::label_repair`], which checks each change against them: rule
 //! passes that fire everywhere at once undo each other there (a side face

@@ -192,8 +192,9 @@ fn grow_cap(
             .iter()
             .all(|&cv| towards * (ctx.map[cv][c] - turn) >= -tolerance)
     };
+    // Neighbouring run edges share facets: each seed once.
     let mut seen: BTreeSet<usize> = seeds.iter().copied().collect();
-    let mut queue: VecDeque<(usize, usize)> = seeds.iter().map(|&b| (b, 0)).collect();
+    let mut queue: VecDeque<(usize, usize)> = seen.iter().map(|&b| (b, 0)).collect();
     let mut out = Vec::new();
     while let Some((b, ring)) = queue.pop_front() {
         out.push(b);

@@ -322,7 +322,8 @@ pub fn align_realizably(
     }
     // Only labels that failed, and only while none passed: the runs cost a
     // second trial, and labels that pass keep theirs. A map too far off to
-    // be tried is not a matter of a few facets at corners.
+    // be tried is not a matter of a few facets at corners. The attempts
+    // added here are not retried again (the range is taken once).
     for i in 0..tried.attempts.len() {
         if tried.realizable() {
             break;
@@ -330,12 +331,11 @@ pub fn align_realizably(
         if !tried.attempts[i].trial.ran {
             continue;
         }
-        let (source, input, options) = match tried.attempts[i].labels {
-            LabelSource::Input => (LabelSource::Input, input, options),
-            LabelSource::Extrinsic => match extrinsic_input {
-                Some(e) => (LabelSource::Extrinsic, e, &fallback_options),
-                None => continue,
-            },
+        let source = tried.attempts[i].labels;
+        let (input, options) = match (source, extrinsic_input) {
+            (LabelSource::Input, _) => (input, options),
+            (LabelSource::Extrinsic, Some(e)) => (e, &fallback_options),
+            (LabelSource::Extrinsic, None) => continue,
         };
         if let Some((retouched, runs)) =
             without_end_reversals(state, &tried.results[i], &input, options, cancelled)?

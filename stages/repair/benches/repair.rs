@@ -169,9 +169,10 @@ fn main() {
             for _ in 0..200 {
                 e += energy.value_and_gradient_with(map, 0.1, &mut g, &mut scratch);
             }
-            let per_eval = 200.0 * mesh.mesh().tet_count() as f64 / 1e9;
-            let wall = t0.elapsed().as_secs_f64() / per_eval;
-            let cpu = (cpu_seconds() - c0) / per_eval;
+            // Seconds per 1e9 tet evaluations are nanoseconds per tet.
+            let giga_tets = 200.0 * mesh.mesh().tet_count() as f64 / 1e9;
+            let wall = t0.elapsed().as_secs_f64() / giga_tets;
+            let cpu = (cpu_seconds() - c0) / giga_tets;
             println!(
                 "{name:<13} energy and gradient: {wall:.1} wall and {cpu:.1} CPU ns per tet (sum {e:.3})"
             );
