@@ -320,15 +320,20 @@ fn diagnose(state: &PipelineState) {
                 let g = reduced.gluing.group_of[cv];
                 let f = reduced.fixed[g];
                 let on_b = conn.vertex_on_boundary[cut.chart.vertex_origin[cv]];
+                let p = mesh.positions()[cut.chart.vertex_origin[cv]];
                 format!(
-                    "{}{}{}{} ({:.3},{:.3},{:.3})",
+                    "{}{}{}{} v{} ({:.3},{:.3},{:.3}) in ({:.4},{:.4},{:.4})",
                     if on_b { "B" } else { "i" },
                     if f[0] { "x" } else { "-" },
                     if f[1] { "y" } else { "-" },
                     if f[2] { "z" } else { "-" },
+                    cut.chart.vertex_origin[cv],
                     map[cv].x,
                     map[cv].y,
-                    map[cv].z
+                    map[cv].z,
+                    p.x,
+                    p.y,
+                    p.z
                 )
             })
             .collect();

@@ -60,9 +60,14 @@ pub const TRIAL_ITERATIONS: usize = 300;
 pub const TRIAL_EXTENSION_FRACTION: f64 = 0.05;
 
 /// Values of eps in a row without fewer inverted tets after which a trial
-/// gives up: a realizable labelling loses inverted tets steadily (the
-/// shared models need no more than a few), an unrealizable one stalls.
-pub const TRIAL_PATIENCE: usize = 20;
+/// gives up, as the repair stage's own: an unrealizable labelling stalls,
+/// but a realizable one can also wait long on its last tets. TetGen's
+/// refill of l_bracket-50k (80K tets) kept 1 tet inverted for more than 20
+/// values and was injective at 328 iterations, its intrinsic labels kept.
+/// Trials that end unrealizable mostly stop at the iteration cap, not here
+/// (of the shared and cad models' only mug-50k's did, at 406 iterations
+/// where 20 stopped it at 356; since rings stop at creases its labels pass).
+pub const TRIAL_PATIENCE: usize = 50;
 
 /// What became of the labels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

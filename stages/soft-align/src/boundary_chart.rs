@@ -14,6 +14,19 @@ use polycube_pipeline::Chart;
 /// rounding noise from rotating the input cannot move the seed.
 pub const SEED_ANGLE_TIE: f64 = 1e-9;
 
+/// Neighbours whose input normals differ from a facet's by more than this
+/// angle (degrees) are across a crease and stay out of its ring normal
+/// ([`BoundaryChart::mapped_ring_normal`]): the ring averages a face's
+/// element noise, not two faces. TetGen's refill of l_bracket-50k has thin
+/// facets along a bore's rims, and at the bore's 45-degree diagonal, where
+/// the two bore axes tie, the larger plate facets across the 90-degree rim
+/// gave the ring the plate's label: a corner inside the bore, a one-facet
+/// face no map can open. Smooth parts stay far below it (neighbouring
+/// facets of the shared torus are at most 27 degrees apart, of the knot
+/// 23, of the sphere 10); at 45 degrees the nut's 40-50 degree chamfer
+/// edges were cut too and its worst hex fell from 0.48 to 0.30.
+pub const RING_CREASE_ANGLE_DEG: f64 = 60.0;
+
 /// Boundary facets in chart terms.
 #[derive(Debug, Clone)]
 pub struct BoundaryChart {
@@ -21,6 +34,9 @@ pub struct BoundaryChart {
     pub chart_vertices: Vec<[usize; 3]>,
     /// Up to three chart neighbours of each facet ([`NONE`] across a seam).
     pub neighbors: Vec<[usize; 3]>,
+    /// Per facet and neighbour: whether the two meet at a crease
+    /// ([`RING_CREASE_ANGLE_DEG`]).
+    pub across_crease: Vec<[bool; 3]>,
     /// Boundary component of each facet (outer surfaces before voids).
     pub component: Vec<usize>,
     /// Whether each boundary component is a void.
@@ -61,6 +77,16 @@ impl BoundaryChart {
                 neighbors[b][kb] = a;
             }
         }
+        let crease_cos = RING_CREASE_ANGLE_DEG.to_radians().cos();
+        let across_crease = neighbors
+            .iter()
+            .enumerate()
+            .map(|(b, ns)| {
+                ns.map(|s| {
+                    s != NONE && conn.boundary[b].normal.dot(&conn.boundary[s].normal) < crease_cos
+                })
+            })
+            .collect();
         let component = topology.facet_component.clone();
         let component_is_void: Vec<bool> = topology
             .boundary_components
@@ -116,6 +142,7 @@ impl BoundaryChart {
         BoundaryChart {
             chart_vertices,
             neighbors,
+            across_crease,
             component,
             component_is_void,
             seeds,
@@ -147,14 +174,15 @@ impl BoundaryChart {
     /// piecewise linear, so single facet normals carry element-level noise
     /// (measured on `sphere-50k`: 6 degrees between a facet's mapped normal
     /// and its tet's rotated normal, enough to flip a label into an island).
+    /// Neighbours across a crease are left out.
     pub fn mapped_ring_normal(&self, b: usize, f: &[Vec3]) -> Vec3 {
         let area = |b: usize| {
             let [u, v, w] = self.chart_vertices[b].map(|c| f[c]);
             (v - u).cross(&(w - u))
         };
         let mut n = area(b);
-        for &s in &self.neighbors[b] {
-            if s != NONE {
+        for (&s, &crease) in self.neighbors[b].iter().zip(&self.across_crease[b]) {
+            if s != NONE && !crease {
                 n += area(s);
             }
         }
@@ -224,5 +252,55 @@ impl Ord for Entry {
             .0
             .total_cmp(&self.0)
             .then_with(|| other.1.cmp(&self.1))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use polycube_mesh::{NONE, Topology};
+
+    use super::BoundaryChart;
+    use crate::test_meshes::cube_mesh;
+
+    #[test]
+    fn ring_normals_stop_at_creases() {
+        let mesh = cube_mesh(3);
+        let chart = crate::poisson_map::uncut_chart(&mesh);
+        let boundary = BoundaryChart::new(&mesh, &Topology::of(&mesh), &chart);
+        let conn = mesh.conn();
+        let identity: Vec<_> = chart
+            .vertex_origin
+            .iter()
+            .map(|&v| mesh.positions()[v])
+            .collect();
+        let (mut at_edges, mut inside) = (0, 0);
+        for (b, ns) in boundary.neighbors.iter().enumerate() {
+            let own = conn.boundary[b].normal;
+            for (&s, &crease) in ns.iter().zip(&boundary.across_crease[b]) {
+                if s == NONE {
+                    continue;
+                }
+                // Neighbours on one face of the cube are parallel, across
+                // one of its edges perpendicular.
+                let parallel = own.dot(&conn.boundary[s].normal) > 0.5;
+                assert_eq!(crease, !parallel, "facets {b} and {s}");
+            }
+            // Under the identity a ring on one face sums to the face's
+            // normal, and at the cube's edges it still does.
+            let ring = boundary.mapped_ring_normal(b, &identity);
+            assert!(
+                (ring - own).norm() < 1e-12,
+                "facet {b}: {ring} against {own}"
+            );
+            if boundary.across_crease[b].contains(&true) {
+                at_edges += 1;
+            } else {
+                inside += 1;
+            }
+        }
+        assert!(
+            at_edges > 0 && inside > 0,
+            "{at_edges} at edges, {inside} inside"
+        );
     }
 }
