@@ -59,6 +59,12 @@ pub const TRIAL_ITERATIONS: usize = 300;
 /// iterations), as before.
 pub const TRIAL_EXTENSION_FRACTION: f64 = 0.05;
 
+/// A trial with at most this many tets left at [`TRIAL_ITERATIONS`] goes
+/// on too, however few it began with: TetGen's refill of the shared sphere
+/// at 11K tets has 1 of 5 left at 306 iterations (20%, beyond the
+/// fraction), and the repair of the same map is injective.
+pub const TRIAL_EXTENSION_FEW: usize = 2;
+
 /// Values of eps in a row without fewer inverted tets after which a trial
 /// gives up, as the repair stage's own: an unrealizable labelling stalls,
 /// but a realizable one can also wait long on its last tets. TetGen's
@@ -234,6 +240,7 @@ pub fn trial_repair(
         extension: Some(Extension {
             after: TRIAL_ITERATIONS,
             fraction: TRIAL_EXTENSION_FRACTION,
+            few: TRIAL_EXTENSION_FEW,
         }),
         ..UntangleOptions::default()
     };

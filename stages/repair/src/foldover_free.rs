@@ -470,8 +470,10 @@ pub struct Extension {
     /// The first cap, in L-BFGS iterations.
     pub after: usize,
     /// The run goes on when, at the first cap, at most this fraction of
-    /// the tets inverted at its start are still inverted.
+    /// the tets inverted at its start are still inverted,
     pub fraction: f64,
+    /// or at most this many.
+    pub few: usize,
 }
 
 impl Default for UntangleOptions {
@@ -565,7 +567,8 @@ fn next_cap(
     inverted: usize,
     at_start: usize,
 ) -> Option<usize> {
-    let near = (options.extension).is_some_and(|e| inverted as f64 <= e.fraction * at_start as f64);
+    let near = (options.extension)
+        .is_some_and(|e| inverted <= e.few || inverted as f64 <= e.fraction * at_start as f64);
     (cap < options.max_iterations && near).then_some(options.max_iterations)
 }
 

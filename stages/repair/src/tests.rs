@@ -622,19 +622,28 @@ fn a_run_goes_past_its_first_cap_only_when_near_injective() {
     let left = plain.result.after.inverted;
     let before = plain.result.before.inverted;
     assert!(left > 0 && left < before, "{left} of {before} left");
-    let with_fraction = |fraction: f64| {
+    let extended = |fraction: f64, few: usize| {
         run(&UntangleOptions {
-            extension: Some(Extension { after, fraction }),
+            extension: Some(Extension {
+                after,
+                fraction,
+                few,
+            }),
             ..until_injective.clone()
         })
         .0
     };
-    let too_many = with_fraction(0.99 * left as f64 / before as f64);
+    let too_many = extended(0.99 * left as f64 / before as f64, left - 1);
     assert_eq!(too_many.result.stop, StopReason::IterationCap);
     assert_eq!(too_many.result.after.iterations, after);
     assert_eq!(too_many.map, plain.map);
-    let near = with_fraction(left as f64 / before as f64);
-    assert_eq!(near.result.stop, StopReason::Injective);
-    assert_eq!(near.result.after.iterations, needed);
-    assert_eq!(near.map, whole.map);
+    // Few enough either as a fraction of those at the start or as a count.
+    for near in [
+        extended(left as f64 / before as f64, 0),
+        extended(0.0, left),
+    ] {
+        assert_eq!(near.result.stop, StopReason::Injective);
+        assert_eq!(near.result.after.iterations, needed);
+        assert_eq!(near.map, whole.map);
+    }
 }
