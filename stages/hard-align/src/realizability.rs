@@ -70,9 +70,9 @@ pub const TRIAL_EXTENSION_FEW: usize = 2;
 /// but a realizable one can also wait long on its last tets. TetGen's
 /// refill of l_bracket-50k (80K tets) kept 1 tet inverted for more than 20
 /// values and was injective at 328 iterations, its intrinsic labels kept.
-/// Trials that end unrealizable mostly stop at the iteration cap, not here
-/// (of the shared and cad models' only mug-50k's did, at 406 iterations
-/// where 20 stopped it at 356; since rings stop at creases its labels pass).
+/// Trials that end unrealizable mostly stop at the iteration cap: on the
+/// shared and cad models none stops here (block's, which a patience of 20
+/// ended at 299 iterations, now reaches the cap at 307).
 pub const TRIAL_PATIENCE: usize = 50;
 
 /// What became of the labels.

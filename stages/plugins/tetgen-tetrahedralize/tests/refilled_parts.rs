@@ -102,7 +102,7 @@ fn the_l_bracket_refilled_by_tetgen_keeps_its_intrinsic_labels() {
     keeps_its_intrinsic_labels("l_bracket.mesh", 10_000.0);
 }
 
-/// TetGen's fill of the sphere at about 10K tets (11.1K after the split):
+/// TetGen's fill of the sphere at about 10K tets (11.1K):
 /// the intrinsic labels (a cube's 6 patches) have 1 of 5 tets left at the
 /// trial's first cap, a fifth of them, beyond the fraction that lets a
 /// trial go on, so they fell back on the extrinsic labels; a trial with
