@@ -183,6 +183,8 @@ struct Chosen {
     outcome: Outcome,
     snapping: CreaseSnapping,
     measured: Option<(Value, QualityReport)>,
+    /// The report's `mean_ascent` section once the mean ascent has run on it.
+    mean_ascent: Option<Value>,
 }
 
 /// What [`Start::improve_snapped`] made of one start.
@@ -212,7 +214,14 @@ impl Start<'_> {
             outcome,
             snapping,
             measured: None,
+            mean_ascent: None,
         })
+    }
+
+    /// [`raise_mean_if_low`] on `best`: its `mean_ascent` section.
+    fn raise_mean(&self, best: &mut Candidate) -> Result<Value, StageError> {
+        let input = self.state.mesh.mesh();
+        raise_mean_if_low(best, input, self.surface, self.options, self.cancelled)
     }
 
     /// The `hex` section and quality report of `hex`.
@@ -316,11 +325,11 @@ impl Start<'_> {
         // rows: 2.8 s of CPU instead of 3.4, the same meshes).
         let layer = chosen.outcome.best.layer();
         let mut other = self.chosen(reaching, Some(&mesh), Some(layer), times)?;
+        let mut tried = std::mem::take(&mut chosen.outcome.tried);
         let near = &self.measure(chosen, times).1;
         let far_quality = &self.measure(&mut other, times).1;
         far.hausdorff_rel = [near.hausdorff_relative(), far_quality.hausdorff_relative()];
-        far.kept = far_is_better(near, far_quality);
-        let mut tried = std::mem::take(&mut chosen.outcome.tried);
+        let target = options.smoothing.target;
         let sj = &far_quality.scaled_jacobian;
         for (key, value) in [("min", sj.min), ("mean", sj.mean)] {
             tried.insert(
@@ -328,6 +337,29 @@ impl Start<'_> {
                 finite(value),
             );
         }
+        far.kept = match far_is_better(near, far_quality, target) {
+            FarChoice::Far => true,
+            FarChoice::Near => false,
+            FarChoice::AfterMeanAscent => {
+                // The mean ascent runs on whichever is written, so where a
+                // mean below GOOD_MEAN is all that decides, they are
+                // compared as they would be written (rocker at 1974 hexes:
+                // the usual mesh's mean 0.910 and the far one's 0.909
+                // before, 0.938 and 0.937 after).
+                let start = Instant::now();
+                for c in [&mut *chosen, &mut other] {
+                    let section = self.raise_mean(&mut c.outcome.best)?;
+                    if !section.is_null() {
+                        c.measured = None;
+                    }
+                    c.mean_ascent = Some(section);
+                }
+                times.improve += start.elapsed().as_secs_f64();
+                let near = &self.measure(chosen, times).1;
+                let far_quality = &self.measure(&mut other, times).1;
+                far_is_better(near, far_quality, target) == FarChoice::Far
+            }
+        };
         if far.kept {
             std::mem::swap(chosen, &mut other);
         }
@@ -351,19 +383,64 @@ pub(crate) struct FarSnap {
     pub(crate) hausdorff_rel: [f64; 2],
 }
 
-/// Whether the mesh of the far snap (`far`) beats the usual one (`near`):
-/// it must bring the Hausdorff distance within [`HAUSDORFF_TARGET`], which
-/// `near` misses, and lose no more than [`SAME_FIGURE`] of the worst or the
-/// mean scaled Jacobian (the worst hex first: rocker at 1974 hexes keeps
-/// its 0.320 and its 1.21% rather than 0.309 and 0.92%; rocker at its
-/// default size gets 0.73% for the same worst hex and a mean 0.0006 lower).
+/// What [`far_is_better`] decides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FarChoice {
+    /// The far snap's mesh is written.
+    Far,
+    /// The usual one is.
+    Near,
+    /// Only a mean below [`GOOD_MEAN`] decides against the far snap, and
+    /// the mean ascent that follows may lift it: compare again after it.
+    AfterMeanAscent,
+}
+
+/// Whether the mesh of the far snap (`far`) beats the usual one (`near`),
+/// targets first as the candidates are ranked: it must bring the Hausdorff
+/// distance within [`HAUSDORFF_TARGET`], which `near` misses, and reach
+/// each scaled Jacobian target `near` reaches (the worst hex at `target`,
+/// the mean at [`GOOD_MEAN`]); on a target `near` misses too it may lose
+/// no more than [`SAME_FIGURE`]. So where both worst hexes reach the
+/// target, a worst hex a little lower buys the distance (rocker at 1974
+/// hexes: 0.309 and 0.94% written instead of 0.317 and 1.21%, both means
+/// above GOOD_MEAN after the mean ascent); where the worst hex misses the
+/// target, it does not.
 /// A mesh whose distance is within the target never gets here.
-fn far_is_better(near: &QualityReport, far: &QualityReport) -> bool {
-    let (n, f) = (&near.scaled_jacobian, &far.scaled_jacobian);
-    near.hausdorff_relative() > HAUSDORFF_TARGET
-        && far.hausdorff_relative() <= HAUSDORFF_TARGET
-        && f.min >= n.min - SAME_FIGURE
-        && f.mean >= n.mean - SAME_FIGURE
+fn far_is_better(near: &QualityReport, far: &QualityReport, target: f64) -> FarChoice {
+    let figures = |q: &QualityReport| Figures {
+        min: q.scaled_jacobian.min,
+        mean: q.scaled_jacobian.mean,
+        hausdorff: q.hausdorff_relative(),
+    };
+    far_choice(&figures(near), &figures(far), target)
+}
+
+/// The figures [`far_is_better`] compares.
+#[derive(Debug, Clone, Copy)]
+struct Figures {
+    min: f64,
+    mean: f64,
+    hausdorff: f64,
+}
+
+fn far_choice(n: &Figures, f: &Figures, target: f64) -> FarChoice {
+    let keeps = |near: f64, far: f64, goal: f64| {
+        if near >= goal {
+            far >= goal
+        } else {
+            far >= near - SAME_FIGURE
+        }
+    };
+    let distance = n.hausdorff > HAUSDORFF_TARGET && f.hausdorff <= HAUSDORFF_TARGET;
+    if !(distance && keeps(n.min, f.min, target)) {
+        FarChoice::Near
+    } else if keeps(n.mean, f.mean, GOOD_MEAN) {
+        FarChoice::Far
+    } else if n.mean.min(f.mean) < GOOD_MEAN {
+        FarChoice::AfterMeanAscent
+    } else {
+        FarChoice::Near
+    }
 }
 
 /// A change of a scaled Jacobian figure too small to count as a loss: a
@@ -412,8 +489,11 @@ pub fn improve(
     // The mean ascent and the chord balance last, on the mesh chosen: the
     // ascent would slide the balanced vertices back onto the surface.
     let start = Instant::now();
+    let mean_ascent = match chosen.mean_ascent.take() {
+        Some(section) => section,
+        None => from.raise_mean(&mut chosen.outcome.best)?,
+    };
     let best = &mut chosen.outcome.best;
-    let mean_ascent = raise_mean_if_low(best, input, &surface, options, cancelled)?;
     let chord_balance = balance_if_off(best, input, &surface, diagonal, options);
     if !mean_ascent.is_null() || chord_balance["applied"] == json!(true) {
         chosen.measured = None;
@@ -537,5 +617,43 @@ impl Stage for PadAndSmooth {
         next.report.insert("improve_hex".into(), improved.section);
         next.report.insert("hex".into(), improved.hex_section);
         Ok(next)
+    }
+}
+
+#[cfg(test)]
+mod far_snap_tests {
+    use super::{FarChoice, Figures, far_choice};
+
+    fn fig(min: f64, mean: f64, hausdorff: f64) -> Figures {
+        Figures {
+            min,
+            mean,
+            hausdorff,
+        }
+    }
+
+    #[test]
+    fn the_far_snap_must_meet_the_distance_and_every_target_the_usual_mesh_meets() {
+        let t = 0.3;
+        // Rocker at 1974 hexes after the mean ascent: both worst hexes and
+        // means reach their targets, only the far one the distance.
+        let (near, far) = (fig(0.317, 0.938, 0.0121), fig(0.309, 0.937, 0.0092));
+        assert_eq!(far_choice(&near, &far, t), FarChoice::Far);
+        // The same before it: the far mean is 0.0012 lower, below GOOD_MEAN.
+        let (near, far) = (fig(0.317, 0.9106, 0.0121), fig(0.309, 0.9094, 0.0092));
+        assert_eq!(far_choice(&near, &far, t), FarChoice::AfterMeanAscent);
+        // A worst hex below the target where the usual one reaches it.
+        let far = fig(0.29, 0.95, 0.005);
+        assert_eq!(far_choice(&near, &far, t), FarChoice::Near);
+        // Below the target, only the same worst hex will do.
+        let (near, far) = (fig(0.25, 0.95, 0.012), fig(0.2495, 0.95, 0.009));
+        assert_eq!(far_choice(&near, &far, t), FarChoice::Far);
+        let far = fig(0.247, 0.95, 0.009);
+        assert_eq!(far_choice(&near, &far, t), FarChoice::Near);
+        // Not within the distance target, or the usual one already is.
+        let (near, far) = (fig(0.5, 0.95, 0.012), fig(0.6, 0.96, 0.0101));
+        assert_eq!(far_choice(&near, &far, t), FarChoice::Near);
+        let (near, far) = (fig(0.5, 0.95, 0.009), fig(0.6, 0.96, 0.005));
+        assert_eq!(far_choice(&near, &far, t), FarChoice::Near);
     }
 }

@@ -287,9 +287,10 @@ fn the_hollow_box_is_padded_around_its_void_only() {
 /// The coarse rocker (robustPolycube's 1329 hexes): neither the unpadded nor
 /// the local candidate reaches both targets, so the whole layer is tried
 /// too. Its worst hex is better, but the local one's reaches the target
-/// too, so the mean, the target both miss, decides: the local layer's wins,
-/// and with the mean ascent it is written (the far snap, see below, costs
-/// its worst hex here and is not kept).
+/// too, so the mean, the target both miss, decides: the local layer's wins.
+/// Its boundary misses the Hausdorff target, and the far snap (see below)
+/// meets it with every hex still above 0.3, so that mesh is written, with
+/// the mean ascent.
 #[test]
 fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
     let Some((_, state)) = extracted_with("rocker", &Params::from_pairs([("hexes", "1329")]))
@@ -312,31 +313,37 @@ fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
     assert!(local.1 > whole.1 && local.1 < GOOD_MEAN, "{tried}");
     assert_eq!(section["padding"]["local"], true);
     // The boundary is 1.21% off the input, past the Hausdorff target, and
-    // the snap reaching the web's corner brings it within (0.92%), but its
-    // worst hex is lower (0.309 against 0.320): the local layer's mesh
-    // without it is written.
+    // the snap reaching the web's corner brings it within (0.92%); its
+    // worst hex is lower (0.309 against 0.317) but still above the target,
+    // and after the mean ascent, which both get since both means are below
+    // GOOD_MEAN, both means reach it: the far snap's mesh is written.
     let reach = &section["crease_snapping"]["reach_corners"];
     assert_eq!(
         (&reach["snapped"], &reach["kept"]),
-        (&json!(true), &json!(false)),
+        (&json!(true), &json!(true)),
         "{reach}"
     );
     let reached = f(&tried["reaching_corners_min_scaled_jacobian"]);
-    assert!(reached < local.0 - 0.001, "{tried}");
+    assert!(reached < local.0 - 0.001 && reached >= 0.3, "{tried}");
+    let reached_mean = f(&tried["reaching_corners_mean_scaled_jacobian"]);
+    assert!(reached_mean < local.1 - 0.001, "{tried}");
+    assert!(f(&reach["hausdorff_rel"][0]) > HAUSDORFF_TARGET, "{reach}");
     assert!(f(&reach["hausdorff_rel"][1]) <= HAUSDORFF_TARGET, "{reach}");
-    // Below the mean target, that mesh gets the mean ascent, which starts
-    // from its mean (the report sums it again in its own order) and ends
-    // with the written one's.
+    // The written mesh's mean ascent starts from the far snap's mean (the
+    // report sums it again in its own order) and ends with the written one's.
     let ascent = &section["mean_ascent"];
     let [start, end] = [0, 1].map(|i| f(&ascent["mean_scaled_jacobian"][i]));
     assert!(
-        (start - local.1).abs() < 1e-12,
-        "{start} against {}",
-        local.1
+        (start - reached_mean).abs() < 1e-12,
+        "{start} against {reached_mean}"
     );
     let kept = f(&section["final"]["mean_scaled_jacobian"]);
     assert!((kept - end).abs() < 1e-12, "{kept} against {end}");
     assert!(kept >= GOOD_MEAN, "{kept}");
+    // Every target of the written mesh met.
+    let hex = &improved.report["hex"];
+    assert!(f(&hex["min_scaled_jacobian"]) >= 0.3, "{hex}");
+    assert!(f(&hex["hausdorff_rel"]) <= HAUSDORFF_TARGET, "{hex}");
 }
 
 /// The nut: its hexagon maps to the polycube's square, so two of its
