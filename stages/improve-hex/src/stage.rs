@@ -500,9 +500,18 @@ pub fn improve(
     }
     times.improve += start.elapsed().as_secs_f64();
     cancelled()?;
-    let (hex_section, quality) = match chosen.measured.take() {
-        Some(measured) => measured,
-        None => from.measurement(&chosen.outcome.best.hex, &mut times),
+    let (hex_section, final_figures, histogram) = match unchanged_section(state, raw, &chosen) {
+        Some(section) => {
+            let histogram = section["histogram"].clone();
+            (section, raw_figures.clone(), histogram)
+        }
+        None => {
+            let (section, quality) = match chosen.measured.take() {
+                Some(measured) => measured,
+                None => from.measurement(&chosen.outcome.best.hex, &mut times),
+            };
+            (section, figures(&quality), histogram_json(&quality.quality))
+        }
     };
     let Chosen {
         outcome, snapping, ..
@@ -513,7 +522,7 @@ pub fn improve(
         "padded": !best.padding.is_null(),
         "smoothed": options.smooth,
         "raw": raw_figures,
-        "final": figures(&quality),
+        "final": final_figures,
         "crease_snapping": snapping_json(&snapping, options.snap_creases, outcome.snap_kept, &far, diagonal),
         "candidates": outcome.tried,
         "padding": best.padding,
@@ -540,7 +549,7 @@ pub fn improve(
             "feature_angle": options.feature_angle_deg,
             "volume_slack": options.volume_slack,
         },
-        "histogram": histogram_json(&quality.quality),
+        "histogram": histogram,
         "time_s": {
             "crease_snapping": times.snapping,
             "padding_and_smoothing": times.improve,
@@ -552,6 +561,24 @@ pub fn improve(
         section,
         hex_section,
     })
+}
+
+/// The `hex` section of a `chosen` mesh that is the extracted mesh bit for
+/// bit (nothing moved: a cube's grid is already perfect): extraction's own,
+/// which measured that very mesh, its `time_s` saying that no quality report
+/// ran again. `None` where the mesh changed or extraction left no section
+/// of it.
+fn unchanged_section(state: &PipelineState, raw: &HexMesh, chosen: &Chosen) -> Option<Value> {
+    let extraction = state.report.get("extraction")?;
+    let same = chosen.outcome.best.hex == *raw
+        && extraction["hexes"].as_u64() == Some(raw.hexes.len() as u64)
+        && extraction.get("histogram").is_some();
+    if !same {
+        return None;
+    }
+    let mut section = extraction.clone();
+    section["time_s"] = json!({"quality_report": 0.0});
+    Some(section)
 }
 
 /// The built-in `improve_hex` stage. Parameters: `enabled` (default true;

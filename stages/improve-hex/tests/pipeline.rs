@@ -555,3 +555,31 @@ fn a_snap_that_costs_the_worst_hex_below_the_target_is_not_kept() {
     assert_eq!(improved.hex.positions, unsnapped.hex.positions);
     assert_eq!(f(&section["final"]["min_scaled_jacobian"]), without);
 }
+
+/// The cube's extracted grid is perfect: nothing moves, so the written mesh
+/// is the extracted one bit for bit and its `hex` section is extraction's,
+/// not measured a second time (its `time_s` says no quality report ran);
+/// the figures are the ones a fresh quality report gives.
+#[test]
+fn a_mesh_nothing_moved_keeps_extractions_figures_without_measuring_again() {
+    let Some((mesh, state)) = extracted("cube") else {
+        return;
+    };
+    let improved = run(StageKind::ImproveHex, &state, &Params::default()).unwrap();
+    assert_eq!(improved.hex, state.hex, "the extracted mesh, unmoved");
+    let (hex, extraction) = (&improved.report["hex"], &improved.report["extraction"]);
+    let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    assert_eq!(keys(hex), keys(extraction));
+    for key in keys(hex).iter().filter(|k| k.as_str() != "time_s") {
+        assert_eq!(hex[key], extraction[key], "hex.{key}");
+    }
+    assert_eq!(hex["time_s"], json!({"quality_report": 0.0}));
+    let section = &improved.report["improve_hex"];
+    assert_eq!(section["final"], section["raw"]);
+    let fresh = polycube_hexex::quality_report(improved.hex.as_ref().unwrap(), mesh.mesh());
+    assert_eq!(section["final"], polycube_improve_hex::figures(&fresh));
+    assert_eq!(
+        section["histogram"],
+        polycube_hexex::histogram_json(&fresh.quality)
+    );
+}
