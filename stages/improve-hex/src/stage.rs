@@ -407,23 +407,23 @@ enum FarChoice {
 /// target, it does not.
 /// A mesh whose distance is within the target never gets here.
 fn far_is_better(near: &QualityReport, far: &QualityReport, target: f64) -> FarChoice {
-    let figures = |q: &QualityReport| Figures {
+    let scores = |q: &QualityReport| Scores {
         min: q.scaled_jacobian.min,
         mean: q.scaled_jacobian.mean,
         hausdorff: q.hausdorff_relative(),
     };
-    far_choice(&figures(near), &figures(far), target)
+    far_choice(&scores(near), &scores(far), target)
 }
 
 /// The figures [`far_is_better`] compares.
 #[derive(Debug, Clone, Copy)]
-struct Figures {
+struct Scores {
     min: f64,
     mean: f64,
     hausdorff: f64,
 }
 
-fn far_choice(n: &Figures, f: &Figures, target: f64) -> FarChoice {
+fn far_choice(n: &Scores, f: &Scores, target: f64) -> FarChoice {
     let keeps = |near: f64, far: f64, goal: f64| {
         if near >= goal {
             far >= goal
@@ -436,10 +436,9 @@ fn far_choice(n: &Figures, f: &Figures, target: f64) -> FarChoice {
         FarChoice::Near
     } else if keeps(n.mean, f.mean, GOOD_MEAN) {
         FarChoice::Far
-    } else if n.mean.min(f.mean) < GOOD_MEAN {
-        FarChoice::AfterMeanAscent
     } else {
-        FarChoice::Near
+        // Failing `keeps` puts one of the two means below GOOD_MEAN.
+        FarChoice::AfterMeanAscent
     }
 }
 
@@ -649,10 +648,10 @@ impl Stage for PadAndSmooth {
 
 #[cfg(test)]
 mod far_snap_tests {
-    use super::{FarChoice, Figures, far_choice};
+    use super::{FarChoice, Scores, far_choice};
 
-    fn fig(min: f64, mean: f64, hausdorff: f64) -> Figures {
-        Figures {
+    fn fig(min: f64, mean: f64, hausdorff: f64) -> Scores {
+        Scores {
             min,
             mean,
             hausdorff,
