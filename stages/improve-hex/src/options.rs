@@ -123,6 +123,11 @@ pub struct ImproveOptions {
     /// [`snap_to_creases_reaching`](crate::snap_to_creases_reaching) and
     /// keep it when it is better.
     pub reach_corners: bool,
+    /// Make the mesh of `reach_corners` on a thread of its own while the
+    /// usual candidates are made, with the layer they are expected to win
+    /// with (else after them, with the layer that won): the same mesh either
+    /// way, sooner on a second core. Not a stage parameter.
+    pub far_ahead: bool,
     /// Smooth (else padding only).
     pub smooth: bool,
     /// Inward offset of the old boundary, in mean boundary edge lengths.
@@ -151,6 +156,7 @@ impl Default for ImproveOptions {
             pad: PadMode::WhereItHelps,
             snap_creases: true,
             reach_corners: true,
+            far_ahead: true,
             smooth: true,
             depth: DEFAULT_DEPTH,
             feature_angle_deg: DEFAULT_FEATURE_ANGLE,
@@ -181,6 +187,7 @@ impl ImproveOptions {
             pad,
             snap_creases: params.bool("snap_creases", d.snap_creases)?,
             reach_corners: params.bool("reach_corners", d.reach_corners)?,
+            far_ahead: d.far_ahead,
             smooth: params.bool("smooth", d.smooth)?,
             depth: params.f64("depth", d.depth)?,
             feature_angle_deg: params.f64("feature_angle", d.feature_angle_deg)?,

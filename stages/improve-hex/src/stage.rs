@@ -21,9 +21,12 @@
 //! that won competes too.
 //! When the written mesh then misses the Hausdorff target, the mesh whose
 //! snap also takes the worst left crease's path end to its corner competes
-//! (`reach_corners`). Last, on the mesh chosen,
+//! (`reach_corners`, in `far_snap`: made on a thread of its own beside the
+//! usual candidates). Last, on the mesh chosen,
 //! the mean ascent where its mean misses [`GOOD_MEAN`] ([`raise_mean`]) and
 //! the chord balance where its volume is off.
+
+mod far_snap;
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -43,11 +46,13 @@ use crate::candidates::{
     release_and_raise,
 };
 use crate::chord_balance::{ChordBalance, balance_chords};
-use crate::crease_snapping::{CreaseSnapping, snap_to_creases, snap_to_creases_reaching};
+use crate::crease_snapping::{CreaseSnapping, snap_to_creases};
 use crate::figures::{figures, figures_of_section, finite, snapping_json};
 use crate::options::{ImproveOptions, PARAMETERS, PadMode};
 use crate::surface::{Surface, SurfaceQuery};
 use crate::worst_hex::{AscentOptions, VolumeGuard, raise_mean};
+pub(crate) use far_snap::FarSnap;
+pub use far_snap::HAUSDORFF_TARGET;
 
 /// The volume of `hex` over `input` (the input's volume).
 fn volume_ratio(hex: &HexMesh, input: f64) -> f64 {
@@ -159,6 +164,7 @@ fn raw_figures(state: &PipelineState, raw: &HexMesh) -> (Value, f64) {
 }
 
 /// What [`improve`] starts every mesh from.
+#[derive(Clone, Copy)]
 struct Start<'a> {
     state: &'a PipelineState,
     raw: &'a HexMesh,
@@ -294,158 +300,7 @@ impl Start<'_> {
             release,
         })
     }
-
-    /// Where `chosen`'s boundary is farther off the input than the
-    /// Hausdorff target and a crease left cut across is off by more, the
-    /// mesh whose snap takes that crease's path end to its corner
-    /// ([`snap_to_creases_reaching`]) competes; it replaces `chosen` when
-    /// [`far_is_better`]. The candidates' figures get its own either way.
-    fn reach_corners(&self, chosen: &mut Chosen, times: &mut Times) -> Result<FarSnap, StageError> {
-        let options = self.options;
-        let beyond = HAUSDORFF_TARGET * self.diagonal;
-        let mut far = FarSnap::default();
-        if !(options.snap_creases
-            && options.reach_corners
-            && chosen.snapping.worst_left.is_some_and(|w| w.0 > beyond)
-            && self.measure(chosen, times).1.hausdorff_relative() > HAUSDORFF_TARGET)
-        {
-            return Ok(far);
-        }
-        let start = Instant::now();
-        let mut mesh = self.raw.clone();
-        let reaching = snap_to_creases_reaching(&mut mesh, self.surface, beyond);
-        times.snapping += start.elapsed().as_secs_f64();
-        far.tried = true;
-        far.snapped = reaching.far_snapped;
-        if !reaching.far_snapped {
-            return Ok(far);
-        }
-        // The snap moves the vertices along one crease; only the layer that
-        // won without it is tried with it (the quality bench's two rocker
-        // rows: 2.8 s of CPU instead of 3.4, the same meshes).
-        let layer = chosen.outcome.best.layer();
-        let mut other = self.chosen(reaching, Some(&mesh), Some(layer), times)?;
-        let mut tried = std::mem::take(&mut chosen.outcome.tried);
-        let near = &self.measure(chosen, times).1;
-        let far_quality = &self.measure(&mut other, times).1;
-        far.hausdorff_rel = [near.hausdorff_relative(), far_quality.hausdorff_relative()];
-        let target = options.smoothing.target;
-        let sj = &far_quality.scaled_jacobian;
-        for (key, value) in [("min", sj.min), ("mean", sj.mean)] {
-            tried.insert(
-                format!("reaching_corners_{key}_scaled_jacobian"),
-                finite(value),
-            );
-        }
-        far.kept = match far_is_better(near, far_quality, target) {
-            FarChoice::Far => true,
-            FarChoice::Near => false,
-            FarChoice::AfterMeanAscent => {
-                // The mean ascent runs on whichever is written, so where a
-                // mean below GOOD_MEAN is all that decides, they are
-                // compared as they would be written (rocker at 1974 hexes:
-                // the usual mesh's mean 0.910 and the far one's 0.909
-                // before, 0.938 and 0.937 after).
-                let start = Instant::now();
-                for c in [&mut *chosen, &mut other] {
-                    let section = self.raise_mean(&mut c.outcome.best)?;
-                    if !section.is_null() {
-                        c.measured = None;
-                    }
-                    c.mean_ascent = Some(section);
-                }
-                times.improve += start.elapsed().as_secs_f64();
-                let near = &self.measure(chosen, times).1;
-                let far_quality = &self.measure(&mut other, times).1;
-                far_is_better(near, far_quality, target) == FarChoice::Far
-            }
-        };
-        if far.kept {
-            std::mem::swap(chosen, &mut other);
-        }
-        chosen.outcome.tried = tried;
-        Ok(far)
-    }
 }
-
-/// The Hausdorff distance of the written mesh issue 11 asks for, a fraction
-/// of the bounding-box diagonal (the verdict allows twice as much).
-pub const HAUSDORFF_TARGET: f64 = 0.01;
-
-/// Whether the retry that snaps the worst crease's ends to its corners was
-/// made, moved anything, was kept, and the Hausdorff distance of the
-/// written mesh without and with it.
-#[derive(Debug, Default)]
-pub(crate) struct FarSnap {
-    pub(crate) tried: bool,
-    pub(crate) snapped: bool,
-    pub(crate) kept: bool,
-    pub(crate) hausdorff_rel: [f64; 2],
-}
-
-/// What [`far_is_better`] decides.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum FarChoice {
-    /// The far snap's mesh is written.
-    Far,
-    /// The usual one is.
-    Near,
-    /// Only a mean below [`GOOD_MEAN`] decides against the far snap, and
-    /// the mean ascent that follows may lift it: compare again after it.
-    AfterMeanAscent,
-}
-
-/// Whether the mesh of the far snap (`far`) beats the usual one (`near`),
-/// targets first as the candidates are ranked: it must bring the Hausdorff
-/// distance within [`HAUSDORFF_TARGET`], which `near` misses, and reach
-/// each scaled Jacobian target `near` reaches (the worst hex at `target`,
-/// the mean at [`GOOD_MEAN`]); on a target `near` misses too it may lose
-/// no more than [`SAME_FIGURE`]. So where both worst hexes reach the
-/// target, a worst hex a little lower buys the distance (rocker at 1974
-/// hexes: 0.309 and 0.94% written instead of 0.317 and 1.21%, both means
-/// above GOOD_MEAN after the mean ascent); where the worst hex misses the
-/// target, it does not.
-/// A mesh whose distance is within the target never gets here.
-fn far_is_better(near: &QualityReport, far: &QualityReport, target: f64) -> FarChoice {
-    let scores = |q: &QualityReport| Scores {
-        min: q.scaled_jacobian.min,
-        mean: q.scaled_jacobian.mean,
-        hausdorff: q.hausdorff_relative(),
-    };
-    far_choice(&scores(near), &scores(far), target)
-}
-
-/// The figures [`far_is_better`] compares.
-#[derive(Debug, Clone, Copy)]
-struct Scores {
-    min: f64,
-    mean: f64,
-    hausdorff: f64,
-}
-
-fn far_choice(n: &Scores, f: &Scores, target: f64) -> FarChoice {
-    let keeps = |near: f64, far: f64, goal: f64| {
-        if near >= goal {
-            far >= goal
-        } else {
-            far >= near - SAME_FIGURE
-        }
-    };
-    let distance = n.hausdorff > HAUSDORFF_TARGET && f.hausdorff <= HAUSDORFF_TARGET;
-    if !(distance && keeps(n.min, f.min, target)) {
-        FarChoice::Near
-    } else if keeps(n.mean, f.mean, GOOD_MEAN) {
-        FarChoice::Far
-    } else {
-        // Failing `keeps` puts one of the two means below GOOD_MEAN.
-        FarChoice::AfterMeanAscent
-    }
-}
-
-/// A change of a scaled Jacobian figure too small to count as a loss: a
-/// thousandth, the precision the quality bench prints (the same worst hex
-/// reached by another smoothing path differs by 5e-10 on rocker).
-const SAME_FIGURE: f64 = 1e-3;
 
 /// Pads and smooths `raw` against the input of `state` (see the module
 /// comment for when it pads); the final mesh and its sections.
@@ -463,7 +318,6 @@ pub fn improve(
     cancelled()?;
     let surface = Surface::of_input(input, options.feature_angle_deg);
     let diagonal = bounding_box_diagonal(input);
-
     let start = Instant::now();
     let mut snapping = CreaseSnapping::default();
     let mut snapped = None;
@@ -483,8 +337,7 @@ pub fn improve(
         options,
         cancelled,
     };
-    let mut chosen = from.chosen(snapping, snapped.as_ref(), None, &mut times)?;
-    let far = from.reach_corners(&mut chosen, &mut times)?;
+    let (mut chosen, far) = from.chosen_and_far(snapping, snapped.as_ref(), &mut times)?;
     // The mean ascent and the chord balance last, on the mesh chosen: the
     // ascent would slide the balanced vertices back onto the surface.
     let start = Instant::now();
@@ -643,43 +496,5 @@ impl Stage for PadAndSmooth {
         next.report.insert("improve_hex".into(), improved.section);
         next.report.insert("hex".into(), improved.hex_section);
         Ok(next)
-    }
-}
-
-#[cfg(test)]
-mod far_snap_tests {
-    use super::{FarChoice, Scores, far_choice};
-
-    fn fig(min: f64, mean: f64, hausdorff: f64) -> Scores {
-        Scores {
-            min,
-            mean,
-            hausdorff,
-        }
-    }
-
-    #[test]
-    fn the_far_snap_must_meet_the_distance_and_every_target_the_usual_mesh_meets() {
-        let t = 0.3;
-        // Rocker at 1974 hexes after the mean ascent: both worst hexes and
-        // means reach their targets, only the far one the distance.
-        let (near, far) = (fig(0.317, 0.938, 0.0121), fig(0.309, 0.937, 0.0092));
-        assert_eq!(far_choice(&near, &far, t), FarChoice::Far);
-        // The same before it: the far mean is 0.0012 lower, below GOOD_MEAN.
-        let (near, far) = (fig(0.317, 0.9106, 0.0121), fig(0.309, 0.9094, 0.0092));
-        assert_eq!(far_choice(&near, &far, t), FarChoice::AfterMeanAscent);
-        // A worst hex below the target where the usual one reaches it.
-        let far = fig(0.29, 0.95, 0.005);
-        assert_eq!(far_choice(&near, &far, t), FarChoice::Near);
-        // Below the target, only the same worst hex will do.
-        let (near, far) = (fig(0.25, 0.95, 0.012), fig(0.2495, 0.95, 0.009));
-        assert_eq!(far_choice(&near, &far, t), FarChoice::Far);
-        let far = fig(0.247, 0.95, 0.009);
-        assert_eq!(far_choice(&near, &far, t), FarChoice::Near);
-        // Not within the distance target, or the usual one already is.
-        let (near, far) = (fig(0.5, 0.95, 0.012), fig(0.6, 0.96, 0.0101));
-        assert_eq!(far_choice(&near, &far, t), FarChoice::Near);
-        let (near, far) = (fig(0.5, 0.95, 0.009), fig(0.6, 0.96, 0.005));
-        assert_eq!(far_choice(&near, &far, t), FarChoice::Near);
     }
 }

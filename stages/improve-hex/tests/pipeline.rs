@@ -344,6 +344,22 @@ fn the_whole_layer_is_tried_when_no_other_candidate_reaches_both_targets() {
     let hex = &improved.report["hex"];
     assert!(f(&hex["min_scaled_jacobian"]) >= 0.3, "{hex}");
     assert!(f(&hex["hausdorff_rel"]) <= HAUSDORFF_TARGET, "{hex}");
+    // The far snap was made ahead, beside the usual candidates; made after
+    // them instead, it is the same mesh, reported the same but for times.
+    let raw = state.hex.as_ref().unwrap();
+    let options = polycube_improve_hex::ImproveOptions {
+        far_ahead: false,
+        ..Default::default()
+    };
+    let after = polycube_improve_hex::improve(&state, raw, &options, &|| Ok(())).unwrap();
+    assert_eq!(Some(&Arc::new(after.hex)), improved.hex.as_ref());
+    let untimed = |section: &serde_json::Value| {
+        let mut s = section.clone();
+        s.as_object_mut().unwrap().remove("time_s");
+        s
+    };
+    assert_eq!(untimed(&after.section), untimed(section));
+    assert_eq!(untimed(&after.hex_section), untimed(hex));
 }
 
 /// The nut: its hexagon maps to the polycube's square, so two of its
