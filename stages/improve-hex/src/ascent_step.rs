@@ -8,6 +8,7 @@ use polycube_mesh::quality::{
 };
 use polycube_mesh::{HexMesh, Vec3};
 
+use crate::scaled_jacobian_gradient::scaled_jacobian_gradient;
 use crate::smoothing::{corners, local_length};
 use crate::surface::SurfaceQuery;
 use crate::vertex_freedom::{Freedom, Hints};
@@ -59,7 +60,22 @@ pub(crate) struct Mover<'a, 'q> {
     /// The mesh's volume, the input's and the error allowed (the mean
     /// ascent with a [`VolumeGuard`]).
     pub(crate) volume: Option<(f64, f64, f64)>,
+    /// The smallest scaled Jacobian of the mesh when the ascent started: no
+    /// move takes a hex below it, not even by rounding.
+    pub(crate) floor: f64,
+    /// The halvings of the vertex's last kept move in this ascent: the line
+    /// search starts [`STEP_GROWTH`] halvings before.
+    pub(crate) last_halvings: Option<usize>,
 }
+
+/// How many halvings before its last kept one a vertex's line search
+/// starts: a vertex moves by about the same step from one round to the
+/// next, and halving from 0.3 edge lengths every time took six
+/// measurements of the hexes around per line search (sphere, mug-50k). The
+/// steps tried are the same (0.3 edge lengths halved) and a first step kept
+/// is doubled back, so where the steps that would be kept are one run from
+/// the shortest up, the step kept is the one a search from 0.3 keeps.
+const STEP_GROWTH: usize = 2;
 
 impl Mover<'_, '_> {
     /// The scaled Jacobians of the hexes around with the vertex at `x`.
@@ -69,15 +85,6 @@ impl Mover<'_, '_> {
             .zip(&self.away)
             .map(|(&(h, k), &away)| scaled_jacobian_moving(&corners(self.hex, h, k, x), k, away))
             .collect()
-    }
-
-    /// What the step raises, with the vertex at `x`.
-    fn value(&self, x: &Vec3) -> f64 {
-        let s = self.jacobians(x);
-        match self.objective {
-            Objective::WorstHex => soft_min(&s),
-            Objective::Mean(_) => s.iter().sum(),
-        }
     }
 
     /// How much the hexes around change their volume with the vertex moved
@@ -140,17 +147,32 @@ impl Mover<'_, '_> {
         }
     }
 
-    /// The allowed direction of steepest ascent of [`Mover::value`] at `x`,
-    /// with the surface normal there (zero off the surface).
-    fn direction(&self, x: &Vec3, h: f64, hints: &mut Hints) -> Option<(Vec3, Vec3)> {
-        let delta = 1e-5 * h;
-        let mut g = Vec3::zeros();
-        for j in 0..3 {
-            let (mut a, mut b) = (*x, *x);
-            a[j] += delta;
-            b[j] -= delta;
-            g[j] = (self.value(&a) - self.value(&b)) / (2.0 * delta);
-        }
+    /// The allowed direction of steepest ascent at `x` of what the step
+    /// raises, the soft minimum of the scaled Jacobians around (the worst
+    /// hex) or their sum (the mean), with the surface normal there (zero
+    /// off the surface): from the exact gradients of
+    /// [`scaled_jacobian_gradient`].
+    fn direction(&self, x: &Vec3, hints: &mut Hints) -> Option<(Vec3, Vec3)> {
+        let measured: Vec<(f64, Vec3)> = (self.around.iter().zip(&self.away))
+            .map(|(&(h, k), &away)| scaled_jacobian_gradient(&corners(self.hex, h, k, x), k, away))
+            .collect();
+        let g: Vec3 = match self.objective {
+            Objective::Mean(_) => measured.iter().map(|(_, g)| g).sum(),
+            Objective::WorstHex => {
+                // d soft_min / d s_h = e^(-k (s_h - m)) / sum e^(-k (s - m)).
+                let m = measured
+                    .iter()
+                    .map(|(s, _)| *s)
+                    .fold(f64::INFINITY, f64::min);
+                let weights: Vec<f64> = (measured.iter())
+                    .map(|(s, _)| (-SHARPNESS * (s - m)).exp())
+                    .collect();
+                let total: f64 = weights.iter().sum();
+                (measured.iter().zip(&weights))
+                    .map(|((_, g), w)| g * (w / total))
+                    .sum()
+            }
+        };
         let mut normal = Vec3::zeros();
         let g = match self.freedom {
             Freedom::Free | Freedom::Cut { .. } | Freedom::Released { .. } => g,
@@ -173,64 +195,95 @@ impl Mover<'_, '_> {
     /// and, for the worst hex, keeps the minimum around `v` and raises the
     /// soft minimum; for the mean, leaves no hex below the threshold worse,
     /// raises the sum and keeps the volume within the guard. With the new
-    /// scaled Jacobians of the hexes around and the volume change.
+    /// scaled Jacobians of the hexes around, the volume change and the
+    /// halvings of the step. The search starts [`STEP_GROWTH`] halvings
+    /// before the vertex's last kept step, and where that first step is
+    /// kept, doubles it while the longer step is kept too.
     pub(crate) fn best_move(
         &self,
         v: usize,
         sj: &[f64],
         hints: &mut Hints,
-    ) -> Option<(Vec3, Vec<f64>, f64)> {
+    ) -> Option<(Vec3, Vec<f64>, f64, usize)> {
         let x = self.hex.positions[v];
         let h = local_length(self.hex, self.around, v);
         if h.is_nan() || h <= 0.0 {
             return None;
         }
         let old: Vec<f64> = self.around.iter().map(|&(hh, _)| sj[hh]).collect();
-        let old_min = old.iter().copied().fold(f64::INFINITY, f64::min);
-        let old_soft = soft_min(&old);
-        let old_sum: f64 = old.iter().sum();
-        let (dir, normal) = self.direction(&x, h, hints)?;
+        let (dir, normal) = self.direction(&x, hints)?;
         let line = Line {
             dir,
             normal,
             reach: BOUNDARY_REACH * h,
         };
-        let mut t = 0.3 * h;
-        for _ in 0..HALVINGS {
-            if let Some(y) = self.admit(&x, x + dir * t, &line, hints) {
-                let new = self.jacobians(&y);
-                let new_min = new.iter().copied().fold(f64::INFINITY, f64::min);
-                let kept = new
-                    .iter()
-                    .zip(&old)
-                    .all(|(n, o)| *o < self.below || *n >= self.below);
-                // A hex the vertex cannot change (its worst frame away from
-                // the vertex) keeps its value only to rounding.
-                let rises = match self.objective {
-                    Objective::WorstHex => {
-                        new_min >= old_min - ROUNDING && soft_min(&new) > old_soft
-                    }
-                    Objective::Mean(_) => {
-                        let poor_held = new
-                            .iter()
-                            .zip(&old)
-                            .all(|(n, o)| *o >= self.below || *n >= o - ROUNDING);
-                        poor_held && new.iter().sum::<f64>() > old_sum
-                    }
-                };
-                if kept && rises && self.edges_kept(&x, &y) {
-                    let dv = self.volume.map_or(0.0, |_| self.volume_change(&x, &y));
-                    let within = self
-                        .volume
-                        .is_none_or(|(now, input, allowed)| (now + dv - input).abs() <= allowed);
-                    if within {
-                        return Some((y, new, dv));
+        let step = |halvings: usize, hints: &mut Hints| {
+            let t = 0.3 * h * 0.5f64.powi(halvings as i32);
+            self.kept_at(&x, x + dir * t, &line, &old, hints)
+        };
+        let first = self
+            .last_halvings
+            .map_or(0, |k| k.saturating_sub(STEP_GROWTH));
+        for halvings in first..HALVINGS {
+            let Some(kept) = step(halvings, hints) else {
+                continue;
+            };
+            let mut best = (kept, halvings);
+            if halvings == first {
+                for longer in (0..first).rev() {
+                    match step(longer, hints) {
+                        Some(kept) => best = (kept, longer),
+                        None => break,
                     }
                 }
             }
-            t *= 0.5;
+            let ((y, new, dv), halvings) = best;
+            return Some((y, new, dv, halvings));
         }
         None
+    }
+
+    /// Whether the vertex at `x`, stepped to `y` and admitted there, keeps
+    /// every rule of [`Mover::best_move`]: then its position, the new scaled
+    /// Jacobians of the hexes around (`old` before) and the volume change.
+    fn kept_at(
+        &self,
+        x: &Vec3,
+        y: Vec3,
+        line: &Line,
+        old: &[f64],
+        hints: &mut Hints,
+    ) -> Option<(Vec3, Vec<f64>, f64)> {
+        let y = self.admit(x, y, line, hints)?;
+        let new = self.jacobians(&y);
+        let kept = new
+            .iter()
+            .zip(old)
+            .all(|(n, o)| *o < self.below || *n >= self.below);
+        // A hex the vertex cannot change (its worst frame away from the
+        // vertex) keeps its value only to rounding.
+        let rises = match self.objective {
+            Objective::WorstHex => {
+                let old_min = old.iter().copied().fold(f64::INFINITY, f64::min);
+                let new_min = new.iter().copied().fold(f64::INFINITY, f64::min);
+                new_min >= (old_min - ROUNDING).max(self.floor) && soft_min(&new) > soft_min(old)
+            }
+            Objective::Mean(_) => {
+                let poor_held = new
+                    .iter()
+                    .zip(old)
+                    .all(|(n, o)| *o >= self.below || *n >= (o - ROUNDING).max(self.floor));
+                poor_held && new.iter().sum::<f64>() > old.iter().sum::<f64>()
+            }
+        };
+        if !(kept && rises && self.edges_kept(x, &y)) {
+            return None;
+        }
+        let dv = self.volume.map_or(0.0, |_| self.volume_change(x, &y));
+        let within = self
+            .volume
+            .is_none_or(|(now, input, allowed)| (now + dv - input).abs() <= allowed);
+        within.then_some((y, new, dv))
     }
 }
 

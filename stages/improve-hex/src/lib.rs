@@ -26,6 +26,7 @@ pub mod frame_energy;
 pub mod local_padding;
 pub mod options;
 pub mod padding;
+mod scaled_jacobian_gradient;
 pub mod smoothing;
 pub mod stage;
 pub mod surface;

@@ -220,6 +220,7 @@ fn ascend(
     let mut best = (min0, below0);
     let mut stalled = 0;
     let mut crease_moved = vec![false; hex.positions.len()];
+    let mut last_halvings = vec![None; hex.positions.len()];
     for _ in 0..options.rounds {
         cancelled()?;
         let order = visit_order(objective, hex, &adjacency, &sj, below);
@@ -245,8 +246,11 @@ fn ascend(
                 away: frames_away(hex, around, &hex.positions[v]),
                 objective,
                 volume,
+                floor: min0,
+                last_halvings: last_halvings[v],
             };
-            if let Some((y, new_sj, dv)) = mover.best_move(v, &sj, &mut places.hints) {
+            if let Some((y, new_sj, dv, halvings)) = mover.best_move(v, &sj, &mut places.hints) {
+                last_halvings[v] = Some(halvings);
                 if let Some((now, ..)) = &mut volume {
                     *now += dv;
                 }
