@@ -240,8 +240,8 @@ struct FarAhead {
 /// An outcome with its `hex` section and quality report.
 type Measured = (Outcome, (Value, QualityReport));
 
-/// The thread making the far snap ahead, if one was started: stopped when
-/// dropped unjoined (the far snap was not needed).
+/// The thread making the far snap ahead, if one was started: stopped and
+/// joined when dropped unjoined (the far snap was not needed).
 struct Ahead<'s> {
     handle: Option<ScopedJoinHandle<'s, FarAhead>>,
     stop: &'s AtomicBool,
@@ -262,8 +262,11 @@ impl Ahead<'_> {
 
 impl Drop for Ahead<'_> {
     fn drop(&mut self) {
-        if self.handle.is_some() {
+        if let Some(handle) = self.handle.take() {
             self.stop.store(true, Ordering::Relaxed);
+            // Joined here, its result unneeded: a thread the scope joined
+            // would carry a panic of the far snap into the stage.
+            let _ = handle.join();
         }
     }
 }
