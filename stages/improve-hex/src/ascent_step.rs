@@ -210,7 +210,13 @@ impl Mover<'_, '_> {
         if h.is_nan() || h <= 0.0 {
             return None;
         }
-        let old: Vec<f64> = self.around.iter().map(|&(hh, _)| sj[hh]).collect();
+        let values: Vec<f64> = self.around.iter().map(|&(hh, _)| sj[hh]).collect();
+        let old = Around {
+            min: values.iter().copied().fold(f64::INFINITY, f64::min),
+            soft: soft_min(&values),
+            sum: values.iter().sum(),
+            values,
+        };
         let (dir, normal) = self.direction(&x, hints)?;
         let line = Line {
             dir,
@@ -251,29 +257,28 @@ impl Mover<'_, '_> {
         x: &Vec3,
         y: Vec3,
         line: &Line,
-        old: &[f64],
+        old: &Around,
         hints: &mut Hints,
     ) -> Option<(Vec3, Vec<f64>, f64)> {
         let y = self.admit(x, y, line, hints)?;
         let new = self.jacobians(&y);
         let kept = new
             .iter()
-            .zip(old)
+            .zip(&old.values)
             .all(|(n, o)| *o < self.below || *n >= self.below);
         // A hex the vertex cannot change (its worst frame away from the
         // vertex) keeps its value only to rounding.
         let rises = match self.objective {
             Objective::WorstHex => {
-                let old_min = old.iter().copied().fold(f64::INFINITY, f64::min);
                 let new_min = new.iter().copied().fold(f64::INFINITY, f64::min);
-                new_min >= (old_min - ROUNDING).max(self.floor) && soft_min(&new) > soft_min(old)
+                new_min >= (old.min - ROUNDING).max(self.floor) && soft_min(&new) > old.soft
             }
             Objective::Mean(_) => {
                 let poor_held = new
                     .iter()
-                    .zip(old)
+                    .zip(&old.values)
                     .all(|(n, o)| *o >= self.below || *n >= (o - ROUNDING).max(self.floor));
-                poor_held && new.iter().sum::<f64>() > old.iter().sum::<f64>()
+                poor_held && new.iter().sum::<f64>() > old.sum
             }
         };
         if !(kept && rises && self.edges_kept(x, &y)) {
@@ -285,6 +290,15 @@ impl Mover<'_, '_> {
             .is_none_or(|(now, input, allowed)| (now + dv - input).abs() <= allowed);
         within.then_some((y, new, dv))
     }
+}
+
+/// The scaled Jacobians of the hexes around a vertex before its move, with
+/// what the line search compares each trial with.
+struct Around {
+    values: Vec<f64>,
+    min: f64,
+    soft: f64,
+    sum: f64,
 }
 
 /// The line search of one vertex: its unit direction, the surface normal

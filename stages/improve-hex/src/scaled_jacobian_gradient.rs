@@ -75,6 +75,7 @@ mod tests {
     #[test]
     fn the_gradient_is_the_derivative_of_the_scaled_jacobian_at_every_corner() {
         let p = hex();
+        let mut moved = 0;
         for k in 0..8 {
             let away = scaled_jacobian_away_from(&p, k);
             let (value, gradient) = scaled_jacobian_gradient(&p, k, away);
@@ -82,6 +83,7 @@ mod tests {
                 (value - hex_scaled_jacobian(&p)).abs() < 1e-14,
                 "corner {k}"
             );
+            moved += usize::from(gradient != Vec3::zeros());
             let h = 1e-6;
             for axis in 0..3 {
                 let (mut a, mut b) = (p, p);
@@ -96,6 +98,9 @@ mod tests {
                 );
             }
         }
+        // The worst frame moves with its corner and neighbours (or, the
+        // centre frame, with every corner): the gradients are not all zero.
+        assert!(moved >= 4, "{moved} corners with a gradient");
     }
 
     #[test]
@@ -107,10 +112,7 @@ mod tests {
         let away = scaled_jacobian_away_from(&p, 0);
         let (value, gradient) = scaled_jacobian_gradient(&p, 0, away);
         assert!((value - hex_scaled_jacobian(&p)).abs() < 1e-14);
-        assert!(
-            value < away + 1e-14,
-            "the worst frame is one corner 0 does not move"
-        );
+        assert_eq!(value, away, "the worst frame is one corner 0 does not move");
         assert_eq!(gradient, Vec3::zeros());
     }
 }

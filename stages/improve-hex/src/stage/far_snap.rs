@@ -52,7 +52,7 @@ impl Start<'_> {
                     cancelled: &not_needed,
                     ..*self
                 };
-                scope.spawn(move || ahead_from.far_ahead(layer, true))
+                scope.spawn(move || ahead_from.far_ahead(Some(layer)))
             });
             let ahead = Ahead {
                 handle,
@@ -93,26 +93,29 @@ impl Start<'_> {
     }
 
     /// The far snap of `raw` ([`snap_to_creases_reaching`]) and, when it
-    /// moved anything and `build` is set, its mesh made with `layer` and
+    /// moved anything and a `layer` is given, its mesh made with it and
     /// measured: what [`Start::reach_corners`] makes when the usual mesh
     /// won with `layer`, so that it can be made on the second core while
     /// the usual candidates are (improve_hex on rocker: 0.79 -> 0.65 s).
-    fn far_ahead(&self, layer: LayerKind, build: bool) -> FarAhead {
+    fn far_ahead(&self, layer: Option<LayerKind>) -> FarAhead {
         let start = Instant::now();
         let mut mesh = self.raw.clone();
         let beyond = HAUSDORFF_TARGET * self.diagonal;
         let reaching = snap_to_creases_reaching(&mut mesh, self.surface, beyond);
         let snapping_s = start.elapsed().as_secs_f64();
         let mut times = Times::default();
-        let built = (build && reaching.far_snapped).then(|| {
-            let outcome = self.improve_snapped(Some(&mesh), Some(layer))?;
-            let measured = self.measurement(&outcome.best.hex, &mut times);
-            Ok((outcome, measured))
+        let built = layer.filter(|_| reaching.far_snapped).map(|layer| {
+            let made = self
+                .improve_snapped(Some(&mesh), Some(layer))
+                .map(|outcome| {
+                    let measured = self.measurement(&outcome.best.hex, &mut times);
+                    (outcome, measured)
+                });
+            (layer, made)
         });
         FarAhead {
             reaching,
             mesh,
-            layer,
             built,
             snapping_s,
             report_s: times.report,
@@ -140,7 +143,7 @@ impl Start<'_> {
         let start = Instant::now();
         let ahead = match ahead.join()? {
             Some(ahead) => ahead,
-            None => self.far_ahead(LayerKind::None, false),
+            None => self.far_ahead(None),
         };
         times.improve += start.elapsed().as_secs_f64();
         times.snapping += ahead.snapping_s;
@@ -154,8 +157,8 @@ impl Start<'_> {
         // rows: 2.8 s of CPU instead of 3.4, the same meshes).
         let layer = chosen.outcome.best.layer();
         let mut other = match ahead.built {
-            Some(built) if ahead.layer == layer => {
-                let (outcome, measured) = built?;
+            Some((made_with, made)) if made_with == layer => {
+                let (outcome, measured) = made?;
                 (self.cancelled)()?;
                 times.report += ahead.report_s;
                 Chosen {
@@ -229,10 +232,9 @@ pub(crate) struct FarSnap {
 struct FarAhead {
     reaching: CreaseSnapping,
     mesh: HexMesh,
-    /// The layer its mesh was made with.
-    layer: LayerKind,
-    /// Its outcome and measurement: `None` when the snap moved nothing.
-    built: Option<Result<Measured, StageError>>,
+    /// The layer its mesh was made with, and its outcome and measurement:
+    /// `None` when the snap moved nothing or no layer was given.
+    built: Option<(LayerKind, Result<Measured, StageError>)>,
     snapping_s: f64,
     report_s: f64,
 }
