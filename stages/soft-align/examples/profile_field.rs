@@ -95,6 +95,7 @@ fn main() {
             let mut out = vec![0.0; 4 * n];
             let t = Instant::now();
             let (it, res) = polycube_soft_align::pcg::pcg(
+                &mut polycube_soft_align::pcg::PcgScratch::default(),
                 &apply,
                 &mut |r: &[f64], z: &mut [f64]| mg.apply(r, z),
                 &x,

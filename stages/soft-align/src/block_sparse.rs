@@ -340,7 +340,13 @@ impl BlockMatrix {
     /// diagonal blocks, rows in ascending (`forward`) or descending order;
     /// a forward sweep before and a backward one after a coarse correction
     /// keep the cycle symmetric.
-    pub fn gauss_seidel(&self, inverses: &[Block], b: &[f64], x: &mut [f64], forward: bool) {
+    pub fn gauss_seidel(
+        &self,
+        inverses: &crate::row_blocks::RowBlocks,
+        b: &[f64],
+        x: &mut [f64],
+        forward: bool,
+    ) {
         let n = self.rows();
         for step in 0..n {
             let i = if forward { step } else { n - 1 - step };
@@ -358,9 +364,7 @@ impl BlockMatrix {
                     }
                 }
             }
-            let mut xi = [0.0; 4];
-            block_mul_add(&inverses[i], &r, &mut xi);
-            x[4 * i..4 * i + 4].copy_from_slice(&xi);
+            x[4 * i..4 * i + 4].copy_from_slice(&inverses.times(i, &r));
         }
     }
 }

@@ -230,11 +230,7 @@ fn solve_unit(
             let flat: Vec<f64> = start.iter().flat_map(|q| *q).collect();
             let inner_start = quaternions_of(&multigrid.to_internal(&flat));
             let image = multigrid.to_internal(&image);
-            let mut inverse = MultigridInverse {
-                multigrid,
-                tolerance: params.inner_tolerance,
-                max_iterations: max_inner,
-            };
+            let mut inverse = MultigridInverse::new(multigrid, params.inner_tolerance, max_inner);
             let mut out = solve_unit_field(&inner_start, image, &mut inverse, &options, check)?;
             let mg = &inverse.multigrid;
             let flat: Vec<f64> = out.solution.quaternions.iter().flat_map(|q| *q).collect();

@@ -4,7 +4,8 @@
 //! - [`quaternion_field`]: the field's quadratic form `M` (Sec. 5.1-5.2).
 //! - [`unit_field`]: the field of unit quaternions per tet, the default.
 //! - [`field_eigenvector`], [`lobpcg`]: the paper's relaxed field (one global norm).
-//! - [`multigrid`] ([`multigrid_fine`], [`aggregation`], [`block_sparse`]) and
+//! - [`multigrid`] ([`multigrid_fine`], [`aggregation`], [`block_sparse`],
+//!   [`row_blocks`]) and
 //!   [`pcg`]: the preconditioned solves with `M + s I`.
 //! - [`sparse_cholesky`]: direct factorizations (Poisson matrix, the exact solver).
 //! - [`poisson_map`]: the map f (Sec. 5.3), factored once per mesh.
@@ -26,6 +27,7 @@ pub mod pcg;
 pub mod poisson_map;
 pub mod quaternion;
 pub mod quaternion_field;
+pub mod row_blocks;
 pub mod sparse_cholesky;
 pub mod stage_params;
 pub mod stages;

@@ -21,6 +21,7 @@ use crate::aggregation::{aggregate, squared};
 use crate::block_sparse::{Block, BlockMatrix, invert_block, scaled_identity};
 pub use crate::multigrid_fine::FineMatrix;
 use crate::multigrid_fine::{FineTransfer, PROLONGATION_DAMPING, breadth_first_order};
+use crate::row_blocks::RowBlocks;
 use crate::sparse_cholesky::CholeskyFactor;
 
 /// A level's matrix: the structured finest one or a general block matrix.
@@ -45,7 +46,7 @@ impl Operator {
         }
     }
 
-    fn gauss_seidel(&self, inverses: &[Block], b: &[f64], x: &mut [f64], forward: bool) {
+    fn gauss_seidel(&self, inverses: &RowBlocks, b: &[f64], x: &mut [f64], forward: bool) {
         match self {
             Operator::Fine(f) => f.gauss_seidel(inverses, b, x, forward),
             Operator::Blocks(m) => m.gauss_seidel(inverses, b, x, forward),
@@ -61,7 +62,7 @@ impl Operator {
 
     fn diagonal(&self) -> Vec<Block> {
         match self {
-            Operator::Fine(f) => f.diagonal.clone(),
+            Operator::Fine(f) => f.diagonal.blocks().to_vec(),
             Operator::Blocks(b) => b.diagonal(),
         }
     }
@@ -93,7 +94,7 @@ struct Level {
     a: Operator,
     /// The aggregate of each node and their number.
     aggregates: (Vec<usize>, usize),
-    inverses: Vec<Block>,
+    inverses: RowBlocks,
     p: BlockMatrix,
     r: BlockMatrix,
     /// On the finest level, `p` and `r` applied without their blocks.
@@ -238,21 +239,23 @@ impl Multigrid {
                 return Ok(false);
             }
             for (t, &source) in self.order.iter().enumerate() {
-                let new = &fine.diagonal[source];
-                let old = &mut f.diagonal[t];
+                let new = fine.diagonal.block(source);
+                let old = f.diagonal.block(t);
                 if old != new {
                     let mut d = [0.0; 16];
                     for q in 0..16 {
                         d[q] = new[q] - old[q];
                     }
                     delta.push((t, t, d));
-                    *old = *new;
+                    f.diagonal.set(t, *new);
                 }
             }
+            f.diagonal.pack();
             if let Some(inverses) = inverses {
                 for &(t, _, _) in &delta {
-                    inverses[t] = invert_block(&f.diagonal[t]);
+                    inverses.set(t, invert_block(f.diagonal.block(t)));
                 }
+                inverses.pack();
             }
         }
         if delta.is_empty() {
@@ -286,9 +289,10 @@ impl Multigrid {
                         let k = (m.offsets[i]..m.offsets[i + 1])
                             .find(|&k| m.indices[k] == i)
                             .expect("just updated");
-                        inverses[i] = invert_block(&m.blocks[k]);
+                        inverses.set(i, invert_block(&m.blocks[k]));
                     }
                 }
+                inverses.pack();
             }
         }
         self.coarse = self.coarse.refactor(
@@ -423,7 +427,7 @@ fn coarsen(
             .map(|i| weight[i] / coarse_weight[of[i]])
             .collect();
         let tentative = tentative_prolongation(&of, count, &scale);
-        let inverses: Vec<Block> = current.diagonal().iter().map(invert_block).collect();
+        let inverses = RowBlocks::new(current.diagonal().iter().map(invert_block).collect());
         // P = (I - omega D^-1 A) P_tent.
         let mut p = current.multiply(&tentative);
         for i in 0..p.rows() {
@@ -432,7 +436,7 @@ fn coarsen(
             smooth_row(
                 &mut p.blocks[range.clone()],
                 &p.indices[range],
-                &inverses[i],
+                inverses.block(i),
                 own,
             );
         }

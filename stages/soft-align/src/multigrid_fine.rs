@@ -6,6 +6,7 @@
 use crate::block_sparse::{
     Block, BlockMatrix, block_mul, for_rows, rows_in_chunks, scaled_identity,
 };
+use crate::row_blocks::RowBlocks;
 
 /// Jacobi damping of the prolongation smoother: `4 / (3 rho)` for the
 /// spectral radius `rho ~ 2` of a block-diagonally scaled Laplacian. A
@@ -22,7 +23,7 @@ pub struct FineMatrix {
     /// Neighbour tets.
     pub neighbors: Vec<usize>,
     /// Diagonal blocks.
-    pub diagonal: Vec<Block>,
+    pub diagonal: RowBlocks,
 }
 
 impl FineMatrix {
@@ -51,18 +52,21 @@ impl FineMatrix {
                     acc[c] -= x[4 * j + c];
                 }
             }
-            let d = &self.diagonal[i];
+            let own = self.diagonal.times(i, &x[4 * i..4 * i + 4]);
             for r in 0..4 {
-                acc[r] += d[4 * r] * x[4 * i]
-                    + d[4 * r + 1] * x[4 * i + 1]
-                    + d[4 * r + 2] * x[4 * i + 2]
-                    + d[4 * r + 3] * x[4 * i + 3];
+                acc[r] += own[r];
             }
             acc
         }
     }
 
-    pub(crate) fn gauss_seidel(&self, inverses: &[Block], b: &[f64], x: &mut [f64], forward: bool) {
+    pub(crate) fn gauss_seidel(
+        &self,
+        inverses: &RowBlocks,
+        b: &[f64],
+        x: &mut [f64],
+        forward: bool,
+    ) {
         let n = self.rows();
         for step in 0..n {
             let i = if forward { step } else { n - 1 - step };
@@ -72,13 +76,7 @@ impl FineMatrix {
                     r[c] += x[4 * j + c];
                 }
             }
-            let v = &inverses[i];
-            for q in 0..4 {
-                x[4 * i + q] = v[4 * q] * r[0]
-                    + v[4 * q + 1] * r[1]
-                    + v[4 * q + 2] * r[2]
-                    + v[4 * q + 3] * r[3];
-            }
+            x[4 * i..4 * i + 4].copy_from_slice(&inverses.times(i, &r));
         }
     }
 
@@ -117,7 +115,7 @@ impl FineMatrix {
         for k in b.offsets[i]..b.offsets[i + 1] {
             slot[b.indices[k]] = indices.len();
             indices.push(b.indices[k]);
-            blocks.push(block_mul(&self.diagonal[i], &b.blocks[k]));
+            blocks.push(block_mul(self.diagonal.block(i), &b.blocks[k]));
         }
         for &j in self.neighbors(i) {
             for k in b.offsets[j]..b.offsets[j + 1] {
@@ -151,14 +149,14 @@ impl FineMatrix {
         FineMatrix {
             offsets,
             neighbors,
-            diagonal: order.iter().map(|&old| self.diagonal[old]).collect(),
+            diagonal: RowBlocks::new(order.iter().map(|&old| *self.diagonal.block(old)).collect()),
         }
     }
 
     pub(crate) fn as_blocks(&self) -> BlockMatrix {
         let rows = (0..self.rows())
             .map(|i| {
-                let mut row = vec![(i, self.diagonal[i])];
+                let mut row = vec![(i, *self.diagonal.block(i))];
                 row.extend(
                     self.neighbors(i)
                         .iter()
@@ -211,7 +209,7 @@ pub(crate) fn breadth_first_order(fine: &FineMatrix) -> Vec<usize> {
 pub(crate) struct FineTransfer {
     pub(crate) aggregate: Vec<usize>,
     pub(crate) weight: Vec<f64>,
-    pub(crate) inverses: Vec<Block>,
+    pub(crate) inverses: RowBlocks,
 }
 
 impl FineTransfer {
@@ -227,13 +225,9 @@ impl FineTransfer {
                 }
             }
             let (g, ci) = (self.aggregate[i], (1.0 - w) * self.weight[i]);
-            let d = &self.inverses[i];
+            let ds = self.inverses.times(i, &s);
             for r in 0..4 {
-                xi[r] += ci * c[4 * g + r]
-                    + w * (d[4 * r] * s[0]
-                        + d[4 * r + 1] * s[1]
-                        + d[4 * r + 2] * s[2]
-                        + d[4 * r + 3] * s[3]);
+                xi[r] += ci * c[4 * g + r] + w * ds[r];
             }
         });
     }
@@ -244,17 +238,13 @@ impl FineTransfer {
         let w = PROLONGATION_DAMPING;
         for i in 0..fine.rows() {
             let (g, ci) = (self.aggregate[i], (1.0 - w) * self.weight[i]);
-            let d = &self.inverses[i];
             let ri = &r[4 * i..4 * i + 4];
+            // D^-1 is symmetric.
+            let dr = self.inverses.times(i, ri);
             let mut u = [0.0; 4];
             for q in 0..4 {
                 out[4 * g + q] += ci * ri[q];
-                // D^-1 is symmetric.
-                u[q] = w
-                    * (d[4 * q] * ri[0]
-                        + d[4 * q + 1] * ri[1]
-                        + d[4 * q + 2] * ri[2]
-                        + d[4 * q + 3] * ri[3]);
+                u[q] = w * dr[q];
             }
             for &j in fine.neighbors(i) {
                 let (g, cj) = (self.aggregate[j], self.weight[j]);
@@ -282,14 +272,16 @@ mod tests {
             neighbors.extend(row);
             offsets.push(neighbors.len());
         }
-        let diagonal = (0..n)
-            .map(|i| {
-                let mut b = scaled_identity(4.5);
-                b[1] = 0.01 * (i % 13) as f64;
-                b[4] = b[1];
-                b
-            })
-            .collect();
+        let diagonal = RowBlocks::new(
+            (0..n)
+                .map(|i| {
+                    let mut b = scaled_identity(4.5);
+                    b[1] = 0.01 * (i % 13) as f64;
+                    b[4] = b[1];
+                    b
+                })
+                .collect(),
+        );
         let fine = FineMatrix {
             offsets,
             neighbors,

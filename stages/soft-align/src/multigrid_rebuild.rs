@@ -112,13 +112,17 @@ impl Multigrid {
         };
         let mut changed = Vec::new();
         for (t, &source) in order.iter().enumerate() {
-            if a.diagonal[t] != fine.diagonal[source] {
-                a.diagonal[t] = fine.diagonal[source];
-                level.inverses[t] = invert_block(&a.diagonal[t]);
-                transfer.inverses[t] = level.inverses[t];
+            if a.diagonal.block(t) != fine.diagonal.block(source) {
+                a.diagonal.set(t, *fine.diagonal.block(source));
+                let inverse = invert_block(a.diagonal.block(t));
+                level.inverses.set(t, inverse);
+                transfer.inverses.set(t, inverse);
                 changed.push(t);
             }
         }
+        a.diagonal.pack();
+        level.inverses.pack();
+        transfer.inverses.pack();
         let (p, r) = (&mut level.p, &mut level.r);
         // Rows of P: those of A P_tent at the changed tets, smoothed.
         let (of, count) = &level.aggregates;
@@ -136,7 +140,7 @@ impl Multigrid {
             smooth_row(
                 &mut blocks[start..],
                 &indices[start..],
-                &level.inverses[t],
+                level.inverses.block(t),
                 own,
             );
             p.blocks[range.clone()].copy_from_slice(&blocks[start..]);

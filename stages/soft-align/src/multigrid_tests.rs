@@ -39,8 +39,15 @@ fn the_cycle_is_symmetric_and_preconditions_conjugate_gradients() {
         }
     };
     let mut x = vec![0.0; n];
-    let (iterations, residual) =
-        crate::pcg::pcg(&apply, &mut |r, z| mg.apply(r, z), &u, &mut x, 1e-10, 200);
+    let (iterations, residual) = crate::pcg::pcg(
+        &mut crate::pcg::PcgScratch::default(),
+        &apply,
+        &mut |r, z| mg.apply(r, z),
+        &u,
+        &mut x,
+        1e-10,
+        200,
+    );
     assert!(
         residual <= 1e-10 && iterations < 60,
         "{iterations}: {residual}"

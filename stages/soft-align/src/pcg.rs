@@ -1,10 +1,22 @@
 //! Preconditioned conjugate gradients for the symmetric positive definite
 //! systems `(M + s I) y = x` of the unit field iteration.
 
+/// The work vectors of [`pcg`], kept between solves of one size: the
+/// unit field iteration solves once per iteration, and fresh vectors of
+/// 200K entries cost the kernel's zeroed pages every time.
+#[derive(Debug, Default)]
+pub struct PcgScratch {
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+}
+
 /// Solves `A x = b` from the initial guess in `x` until
-/// `|b - A x| <= tolerance |b|` or `max_iterations`; returns the iterations
-/// and the final relative residual.
+/// `|b - A x| <= tolerance |b|` or `max_iterations`, with its work vectors
+/// in `scratch`; returns the iterations and the final relative residual.
 pub fn pcg(
+    scratch: &mut PcgScratch,
     apply: &dyn Fn(&[f64], &mut [f64]),
     precondition: &mut dyn FnMut(&[f64], &mut [f64]),
     b: &[f64],
@@ -19,22 +31,24 @@ pub fn pcg(
         x.iter_mut().for_each(|v| *v = 0.0);
         return (0, 0.0);
     }
-    let mut r = vec![0.0; n];
-    apply(x, &mut r);
+    let PcgScratch { r, z, p, q } = scratch;
+    // Every entry is written before it is read: r and q by `apply`, z by
+    // `precondition`, p from z.
+    for v in [&mut *r, &mut *z, &mut *p, &mut *q] {
+        v.resize(n, 0.0);
+    }
+    apply(x, r);
     for i in 0..n {
         r[i] = b[i] - r[i];
     }
-    let mut z = vec![0.0; n];
-    let mut p = vec![0.0; n];
-    let mut q = vec![0.0; n];
     let mut rz = 0.0;
-    let mut residual = dot(&r, &r).sqrt() / b_norm;
+    let mut residual = dot(r, r).sqrt() / b_norm;
     let mut iterations = 0;
     while residual > tolerance && iterations < max_iterations {
-        precondition(&r, &mut z);
-        let rz_new = dot(&r, &z);
+        precondition(r, z);
+        let rz_new = dot(r, z);
         if iterations == 0 {
-            p.copy_from_slice(&z);
+            p.copy_from_slice(z);
         } else {
             let beta = rz_new / rz;
             for i in 0..n {
@@ -42,8 +56,8 @@ pub fn pcg(
             }
         }
         rz = rz_new;
-        apply(&p, &mut q);
-        let pq = dot(&p, &q);
+        apply(p, q);
+        let pq = dot(p, q);
         if !(pq > 0.0) {
             // Not positive definite along p (rounding at convergence): stop.
             break;
@@ -54,7 +68,7 @@ pub fn pcg(
             r[i] -= alpha * q[i];
         }
         iterations += 1;
-        residual = dot(&r, &r).sqrt() / b_norm;
+        residual = dot(r, r).sqrt() / b_norm;
     }
     (iterations, residual)
 }
@@ -83,6 +97,7 @@ mod tests {
         apply(&truth, &mut b);
         let mut x = vec![0.0; n];
         let (it, res) = pcg(
+            &mut PcgScratch::default(),
             &apply,
             &mut |r: &[f64], z: &mut [f64]| {
                 for i in 0..n {

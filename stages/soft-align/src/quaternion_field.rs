@@ -236,7 +236,7 @@ impl<'a> FieldSystem<'a> {
         crate::multigrid::FineMatrix {
             offsets: self.graph.offsets.clone(),
             neighbors: self.graph.neighbors.clone(),
-            diagonal,
+            diagonal: crate::row_blocks::RowBlocks::new(diagonal),
         }
     }
 

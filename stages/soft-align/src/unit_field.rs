@@ -29,6 +29,7 @@
 use polycube_pipeline::StageError;
 
 use crate::multigrid::Multigrid;
+use crate::pcg::PcgScratch;
 use crate::quaternion::{Quat, normalized};
 use crate::quaternion_field::{FieldSolution, FieldSystem};
 
@@ -63,6 +64,20 @@ pub struct MultigridInverse {
     pub tolerance: f64,
     /// Iteration limit.
     pub max_iterations: usize,
+    scratch: PcgScratch,
+}
+
+impl MultigridInverse {
+    /// Solves with `multigrid` to a relative residual of `tolerance`, in
+    /// at most `max_iterations`.
+    pub fn new(multigrid: Multigrid, tolerance: f64, max_iterations: usize) -> Self {
+        MultigridInverse {
+            multigrid,
+            tolerance,
+            max_iterations,
+            scratch: PcgScratch::default(),
+        }
+    }
 }
 
 impl ShiftedInverse for MultigridInverse {
@@ -70,6 +85,7 @@ impl ShiftedInverse for MultigridInverse {
         let mg = &self.multigrid;
         let fine = mg.fine_matrix();
         let (iterations, _) = crate::pcg::pcg(
+            &mut self.scratch,
             &|x: &[f64], y: &mut [f64]| fine.apply(x, y),
             &mut |r: &[f64], z: &mut [f64]| mg.apply_internal(r, z),
             rhs,
@@ -110,6 +126,7 @@ impl ShiftedInverse for ScalarInverse<'_> {
         let pre = &self.preconditioner;
         let mut scratch = Vec::new();
         let (iterations, _) = crate::pcg::pcg(
+            &mut crate::pcg::PcgScratch::default(),
             &apply,
             &mut |r: &[f64], z: &mut [f64]| {
                 z.copy_from_slice(r);
@@ -137,6 +154,9 @@ pub struct UnitFieldOptions {
     pub memory: usize,
 }
 
+/// Entries per chunk of the history's passes (a multiple of 4: whole tets).
+const CHUNK: usize = 512;
+
 /// The last differences of Anderson acceleration: per column the change of
 /// the iterate `g`, of the residual `f = g - x` and of the image `y`, with
 /// the Gram matrix of the residual changes kept up to date column by column.
@@ -145,10 +165,6 @@ struct AndersonHistory {
     columns: std::collections::VecDeque<[Vec<f64>; 3]>,
     gram: std::collections::VecDeque<std::collections::VecDeque<f64>>,
     spare: Vec<[Vec<f64>; 3]>,
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(u, v)| u * v).sum()
 }
 
 impl AndersonHistory {
@@ -174,31 +190,50 @@ impl AndersonHistory {
             .unwrap_or_else(|| [vec![0.0; len], vec![0.0; len], vec![0.0; len]])
     }
 
-    fn push(&mut self, column: [Vec<f64>; 3]) {
-        let dots: Vec<f64> = self
-            .columns
-            .iter()
-            .map(|c| dot(&c[1], &column[1]))
-            .collect();
-        for (row, &d) in self.gram.iter_mut().zip(&dots) {
+    /// Adds `column` (its Gram entries from one pass over the residual
+    /// changes, which also gives every column's product with `f`) and
+    /// returns the weights `gamma` minimising `|f - sum_k gamma_k df_k|`,
+    /// by the (regularised) normal equations of the few columns. Each
+    /// product is summed in index order, as a separate dot product would be.
+    fn push_and_weigh(&mut self, column: [Vec<f64>; 3], f: &[f64]) -> Option<Vec<f64>> {
+        let m = self.columns.len();
+        let new = &column[1];
+        let (mut with_new, mut with_f) = (vec![0.0; m + 1], vec![0.0; m + 1]);
+        // In chunks that stay in the first-level cache while every column
+        // passes over them, each sum carried from chunk to chunk.
+        for start in (0..new.len()).step_by(CHUNK) {
+            let at = start..(start + CHUNK).min(new.len());
+            let (d, fc) = (&new[at.clone()], &f[at.clone()]);
+            for (k, c) in self
+                .columns
+                .iter()
+                .chain(std::iter::once(&column))
+                .enumerate()
+            {
+                let (mut a, mut b) = (with_new[k], with_f[k]);
+                for ((ci, di), fi) in c[1][at.clone()].iter().zip(d).zip(fc) {
+                    a += ci * di;
+                    b += ci * fi;
+                }
+                (with_new[k], with_f[k]) = (a, b);
+            }
+        }
+        for (row, &d) in self.gram.iter_mut().zip(&with_new) {
             row.push_back(d);
         }
-        let mut own: std::collections::VecDeque<f64> = dots.into();
-        own.push_back(dot(&column[1], &column[1]));
-        self.gram.push_back(own);
+        self.gram.push_back(with_new.into());
         self.columns.push_back(column);
+        self.weights(&with_f)
     }
 
-    /// The weights `gamma` minimising `|f - sum_k gamma_k df_k|`, by the
-    /// (regularised) normal equations of the few columns.
-    fn weights(&self, f: &[f64]) -> Option<Vec<f64>> {
+    /// The weights from the columns' products with the residual.
+    fn weights(&self, with_f: &[f64]) -> Option<Vec<f64>> {
         let m = self.columns.len();
         if m == 0 {
             return None;
         }
         let mut a = nalgebra::DMatrix::<f64>::from_fn(m, m, |i, j| self.gram[i][j]);
-        let rhs =
-            nalgebra::DVector::<f64>::from_iterator(m, self.columns.iter().map(|c| dot(&c[1], f)));
+        let rhs = nalgebra::DVector::<f64>::from_column_slice(with_f);
         let trace: f64 = (0..m).map(|i| a[(i, i)]).sum();
         for i in 0..m {
             a[(i, i)] += 1e-10 * trace + 1e-300;
@@ -210,16 +245,30 @@ impl AndersonHistory {
             .then(|| gamma.iter().copied().collect())
     }
 
-    /// `x -= sum_k gamma_k dg_k` and `y -= sum_k gamma_k dy_k` in one pass.
+    /// `x -= sum_k gamma_k dg_k` and `y -= sum_k gamma_k dy_k`, then every
+    /// tet's quaternion of `x` normalised, in one pass.
     fn mix(&self, gamma: &[f64], x: &mut [f64], y: &mut [f64]) {
-        for i in 0..x.len() {
-            let (mut dx, mut dy) = (0.0, 0.0);
-            for (k, c) in self.columns.iter().enumerate() {
-                dx += gamma[k] * c[0][i];
-                dy += gamma[k] * c[2][i];
+        let (mut dx, mut dy) = ([0.0; CHUNK], [0.0; CHUNK]);
+        for start in (0..x.len()).step_by(CHUNK) {
+            let at = start..(start + CHUNK).min(x.len());
+            let len = at.len();
+            dx[..len].fill(0.0);
+            dy[..len].fill(0.0);
+            // Each entry's sums over the columns in column order.
+            for (g, c) in gamma.iter().zip(&self.columns) {
+                for (j, i) in at.clone().enumerate() {
+                    dx[j] += g * c[0][i];
+                    dy[j] += g * c[2][i];
+                }
             }
-            x[i] -= dx;
-            y[i] -= dy;
+            for (j, i) in at.clone().enumerate() {
+                x[i] -= dx[j];
+                y[i] -= dy[j];
+            }
+            for xt in x[at].chunks_exact_mut(4) {
+                let q = normalized(&[xt[0], xt[1], xt[2], xt[3]]);
+                xt.copy_from_slice(&q);
+            }
         }
     }
 }
@@ -228,13 +277,19 @@ impl AndersonHistory {
 /// the chord between them (the arc cosine of their dot product cannot
 /// resolve angles below about 1e-8).
 pub fn rotation_angle(p: &Quat, q: &Quat) -> f64 {
+    angle_of_chord(squared_chord(p, q))
+}
+
+/// The squared chord between `p` and the nearer of `q` and `-q`.
+fn squared_chord(p: &Quat, q: &Quat) -> f64 {
     let d: f64 = (0..4).map(|k| p[k] * q[k]).sum();
     let s = if d < 0.0 { -1.0 } else { 1.0 };
-    let chord = (0..4)
-        .map(|k| (p[k] - s * q[k]).powi(2))
-        .sum::<f64>()
-        .sqrt();
-    4.0 * (0.5 * chord).min(1.0).asin()
+    (0..4).map(|k| (p[k] - s * q[k]).powi(2)).sum::<f64>()
+}
+
+/// The rotation angle of unit quaternions a squared chord apart.
+fn angle_of_chord(squared: f64) -> f64 {
+    4.0 * (0.5 * squared.sqrt()).min(1.0).asin()
 }
 
 /// What [`solve_unit_field`] returns.
@@ -296,66 +351,47 @@ pub fn solve_unit_field(
     // `torus`: the change shrinks by 0.87 per iteration), slowed by a few
     // soft modes; mixing the last iterates cancels them.
     let mut history = AndersonHistory::default();
+    // The last plain iterate g, its residual f = g - x and its image y.
     let mut previous = [vec![0.0; 4 * n], vec![0.0; 4 * n], vec![0.0; 4 * n]];
     let mut have_previous = false;
     let mut best_residual = f64::INFINITY;
-    let mut g = vec![0.0; 4 * n];
-    let mut f = vec![0.0; 4 * n];
     while iterations < options.max_iterations && change > options.tolerance {
         check()?;
         // The previous image is the initial guess: the new one approaches it
         // as the field converges.
         inner += inverse.solve(&x, &mut y)?;
-        if y.iter().any(|v| !v.is_finite()) {
+        let mut column =
+            (have_previous && options.memory > 0).then(|| history.buffer(options.memory, 4 * n));
+        let step = plain_iterate(&mut x, &y, &mut previous, column.as_mut());
+        change = step.change;
+        if !step.finite {
             return Err(StageError::Failed(
                 "the quaternion field solve produced non-finite values".into(),
             ));
         }
-        change = 0.0;
-        for t in 0..n {
-            let old = [x[4 * t], x[4 * t + 1], x[4 * t + 2], x[4 * t + 3]];
-            let raw = [y[4 * t], y[4 * t + 1], y[4 * t + 2], y[4 * t + 3]];
-            // A tet the inverse maps to (numerically) zero keeps its rotation.
-            let scale = raw.iter().map(|c| c * c).sum::<f64>().sqrt();
-            let new = if scale > 1e-300 {
-                normalized(&raw)
-            } else {
-                old
-            };
-            change = change.max(rotation_angle(&old, &new));
-            g[4 * t..4 * t + 4].copy_from_slice(&new);
-        }
-        for i in 0..4 * n {
-            f[i] = g[i] - x[i];
-        }
+        let f_last = &previous[1];
         iterations += 1;
-        let residual = f.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if residual > 2.0 * best_residual {
-            // The mixture went astray: restart from the plain iterate.
-            history.clear();
-            have_previous = false;
-        }
+        let residual = step.residual;
+        let restart = residual > 2.0 * best_residual;
         best_residual = best_residual.min(residual);
-        if have_previous && options.memory > 0 {
-            let mut d = history.buffer(options.memory, 4 * n);
-            for i in 0..4 * n {
-                d[0][i] = g[i] - previous[0][i];
-                d[1][i] = f[i] - previous[1][i];
-                d[2][i] = y[i] - previous[2][i];
-            }
-            history.push(d);
-        }
-        previous[0].copy_from_slice(&g);
-        previous[1].copy_from_slice(&f);
-        previous[2].copy_from_slice(&y);
         have_previous = true;
-        x.copy_from_slice(&g);
-        if let Some(gamma) = history.weights(&f) {
-            history.mix(&gamma, &mut x, &mut y);
-            for c in x.chunks_exact_mut(4) {
-                let q = normalized(&[c[0], c[1], c[2], c[3]]);
-                c.copy_from_slice(&q);
+        let gamma = match column {
+            // The mixture went astray: restart from the plain iterate.
+            Some(d) if restart => {
+                history.clear();
+                history.spare.push(d);
+                None
             }
+            Some(d) => history.push_and_weigh(d, f_last),
+            None => {
+                if restart {
+                    history.clear();
+                }
+                None
+            }
+        };
+        if let Some(gamma) = gamma {
+            history.mix(&gamma, &mut x, &mut y);
         }
     }
     // The result is the last plain iterate with its image (whose
@@ -381,6 +417,64 @@ pub fn solve_unit_field(
         inner_iterations: inner,
         image,
     })
+}
+
+/// What one plain iterate gave ([`plain_iterate`]).
+struct PlainIterate {
+    /// The largest rotation of a tet (radians).
+    change: f64,
+    /// `|g - x|`.
+    residual: f64,
+    /// Whether the image was finite.
+    finite: bool,
+}
+
+/// One pass over the tets: the plain iterate g (the image `y` normalised
+/// per tet), how far it turned each tet, its residual f = g - x and, given
+/// a `column`, the differences to the `previous` (g, f, y), the history's
+/// next column; then g, f and y become the previous ones and g the next x.
+fn plain_iterate(
+    x: &mut [f64],
+    y: &[f64],
+    previous: &mut [Vec<f64>; 3],
+    mut column: Option<&mut [Vec<f64>; 3]>,
+) -> PlainIterate {
+    let [g_last, f_last, y_last] = previous;
+    let (mut finite, mut residual_squared, mut largest_chord) = (true, 0.0, 0.0f64);
+    for t in 0..x.len() / 4 {
+        let at = 4 * t..4 * t + 4;
+        let old = [x[4 * t], x[4 * t + 1], x[4 * t + 2], x[4 * t + 3]];
+        let raw = [y[4 * t], y[4 * t + 1], y[4 * t + 2], y[4 * t + 3]];
+        finite &= raw.iter().all(|v| v.is_finite());
+        // A tet the inverse maps to (numerically) zero keeps its rotation.
+        let scale = raw.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let new = if scale > 1e-300 {
+            normalized(&raw)
+        } else {
+            old
+        };
+        largest_chord = largest_chord.max(squared_chord(&old, &new));
+        for (k, i) in at.enumerate() {
+            let f = new[k] - old[k];
+            residual_squared += f * f;
+            if let Some(d) = column.as_deref_mut() {
+                d[0][i] = new[k] - g_last[i];
+                d[1][i] = f - f_last[i];
+                d[2][i] = y[i] - y_last[i];
+            }
+            g_last[i] = new[k];
+            f_last[i] = f;
+            y_last[i] = y[i];
+            x[i] = new[k];
+        }
+    }
+    PlainIterate {
+        // The angle grows with the chord, so the largest chord gives the
+        // largest angle: one arc sine per iteration, not one per tet.
+        change: angle_of_chord(largest_chord),
+        residual: residual_squared.sqrt(),
+        finite,
+    }
 }
 
 /// `x^T M x / x^T x`.

@@ -104,11 +104,7 @@ fn the_fixed_point_is_stationary_and_multigrid_finds_the_same() {
         .chunks_exact(4)
         .map(|c| [c[0], c[1], c[2], c[3]])
         .collect();
-    let mut inverse = MultigridInverse {
-        multigrid,
-        tolerance: 1e-12,
-        max_iterations: 2,
-    };
+    let mut inverse = MultigridInverse::new(multigrid, 1e-12, 2);
     let approximate = solve_unit_field(
         &inner_start,
         image,

@@ -1,0 +1,179 @@
+//! One 4x4 block per row, for the diagonal blocks of the finest multigrid
+//! level and their inverses. Only the tets an alignment constraint acts on
+//! have a general block; every other one has a multiple of the identity
+//! (its degree plus the shift, or the inverse of that), which is also kept
+//! as that one number, so a product with it reads 8 bytes instead of 128.
+//! The cycle's sweeps are bound by the memory they read, and at 50K tets
+//! three tets in four are unconstrained.
+
+use crate::block_sparse::Block;
+
+/// Blocks by row, with the multiples of the identity recognised.
+#[derive(Debug, Clone)]
+pub struct RowBlocks {
+    blocks: Vec<Block>,
+    /// Per row: `s` when the block is exactly `s I`, else NaN.
+    multiple: Vec<f64>,
+    /// Per row with NaN in `multiple`: where its block is in `general`.
+    general_at: Vec<u32>,
+    /// The general blocks, in row order: a sweep over the rows reads them
+    /// in order, as the prefetcher expects.
+    general: Vec<Block>,
+}
+
+/// `s` when `b` is exactly `s I` (every entry off the diagonal zero, the
+/// diagonal's four equal), else NaN.
+fn identity_multiple(b: &Block) -> f64 {
+    let scalar = (0..16).all(|k| {
+        if k % 5 == 0 {
+            b[k] == b[0]
+        } else {
+            b[k] == 0.0
+        }
+    });
+    if scalar { b[0] } else { f64::NAN }
+}
+
+impl RowBlocks {
+    /// The blocks `blocks`, row `i` the `i`-th.
+    pub fn new(blocks: Vec<Block>) -> Self {
+        let mut rows = RowBlocks {
+            multiple: blocks.iter().map(identity_multiple).collect(),
+            general_at: vec![u32::MAX; blocks.len()],
+            general: Vec::new(),
+            blocks,
+        };
+        rows.pack();
+        rows
+    }
+
+    /// Puts the general blocks back in row order (after [`RowBlocks::set`]
+    /// made rows general, whose blocks it appends).
+    pub fn pack(&mut self) {
+        self.general.clear();
+        for (i, b) in self.blocks.iter().enumerate() {
+            self.general_at[i] = if self.multiple[i].is_nan() {
+                self.general.push(*b);
+                (self.general.len() - 1) as u32
+            } else {
+                u32::MAX
+            };
+        }
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.blocks.is_empty()
+    }
+
+    /// The block of row `i`.
+    pub fn block(&self, i: usize) -> &Block {
+        &self.blocks[i]
+    }
+
+    /// Every block, by row.
+    pub fn blocks(&self) -> &[Block] {
+        &self.blocks
+    }
+
+    /// Replaces the block of row `i`. A row that becomes general gets its
+    /// block appended out of row order; [`RowBlocks::pack`] after a batch
+    /// of changes restores it.
+    pub fn set(&mut self, i: usize, block: Block) {
+        let multiple = identity_multiple(&block);
+        let was_general = self.multiple[i].is_nan();
+        self.multiple[i] = multiple;
+        self.blocks[i] = block;
+        if multiple.is_nan() {
+            if was_general {
+                self.general[self.general_at[i] as usize] = block;
+            } else {
+                self.general_at[i] = self.general.len() as u32;
+                self.general.push(block);
+            }
+        }
+    }
+
+    /// `B_i x` for the block `B_i` of row `i` and four entries `x`. For a
+    /// multiple of the identity this is the general product's value (its
+    /// zero terms add nothing), but for the sign of a zero.
+    #[inline(always)]
+    pub fn times(&self, i: usize, x: &[f64]) -> [f64; 4] {
+        let s = self.multiple[i];
+        if s.is_nan() {
+            let d = &self.general[self.general_at[i] as usize];
+            let mut y = [0.0; 4];
+            for (r, yr) in y.iter_mut().enumerate() {
+                *yr = d[4 * r] * x[0]
+                    + d[4 * r + 1] * x[1]
+                    + d[4 * r + 2] * x[2]
+                    + d[4 * r + 3] * x[3];
+            }
+            y
+        } else {
+            [s * x[0], s * x[1], s * x[2], s * x[3]]
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::block_sparse::scaled_identity;
+
+    fn general_times(b: &Block, x: &[f64]) -> [f64; 4] {
+        let mut y = [0.0; 4];
+        for r in 0..4 {
+            y[r] =
+                b[4 * r] * x[0] + b[4 * r + 1] * x[1] + b[4 * r + 2] * x[2] + b[4 * r + 3] * x[3];
+        }
+        y
+    }
+
+    #[test]
+    fn products_equal_the_general_product_for_either_kind_of_block() {
+        let mut general = scaled_identity(4.0);
+        general[1] = 0.25;
+        general[4] = 0.25;
+        let mut equal_but_not_diagonal = scaled_identity(3.0);
+        equal_but_not_diagonal[7] = 1e-300;
+        let blocks = vec![
+            scaled_identity(4.000_000_001),
+            general,
+            equal_but_not_diagonal,
+            scaled_identity(-0.5),
+        ];
+        let mut rows = RowBlocks::new(blocks.clone());
+        let x = [0.3, -1.7, 2.5e-9, 11.0];
+        for (i, b) in blocks.iter().enumerate() {
+            assert_eq!(rows.times(i, &x), general_times(b, &x), "row {i}");
+        }
+        assert!(rows.multiple[0] == 4.000_000_001 && rows.multiple[3] == -0.5);
+        assert!(rows.multiple[1].is_nan() && rows.multiple[2].is_nan());
+        // Setting a row re-classifies it.
+        rows.set(0, general);
+        rows.set(1, scaled_identity(2.0));
+        assert_eq!(rows.times(0, &x), general_times(&general, &x));
+        assert_eq!(rows.times(1, &x), [0.6, -3.4, 5e-9, 22.0]);
+        assert!(rows.multiple[0].is_nan() && rows.multiple[1] == 2.0);
+        assert_eq!(rows.block(1), &scaled_identity(2.0));
+        rows.pack();
+        let fresh = RowBlocks::new(rows.blocks.clone());
+        assert_eq!(
+            (&rows.general_at, &rows.general),
+            (&fresh.general_at, &fresh.general)
+        );
+        for i in 0..4 {
+            assert_eq!(
+                rows.times(i, &x),
+                general_times(rows.block(i), &x),
+                "row {i}"
+            );
+        }
+    }
+}
