@@ -246,7 +246,7 @@ impl AndersonHistory {
     }
 
     /// `x -= sum_k gamma_k dg_k` and `y -= sum_k gamma_k dy_k`, then every
-    /// tet's quaternion of `x` normalised, in one pass.
+    /// tet's quaternion of `x` normalised, chunk by chunk.
     fn mix(&self, gamma: &[f64], x: &mut [f64], y: &mut [f64]) {
         let (mut dx, mut dy) = ([0.0; CHUNK], [0.0; CHUNK]);
         for start in (0..x.len()).step_by(CHUNK) {
