@@ -2,9 +2,11 @@
 //! level and their inverses. Only the tets an alignment constraint acts on
 //! have a general block; every other one has a multiple of the identity
 //! (its degree plus the shift, or the inverse of that), which is also kept
-//! as that one number, so a product with it reads 8 bytes instead of 128.
-//! The cycle's sweeps are bound by the memory they read, and at 50K tets
-//! three tets in four are unconstrained.
+//! as that one number, so a product with it reads 8 bytes instead of 128
+//! and makes 4 multiplications instead of 16. At 50K tets three tets in
+//! four or more are unconstrained. The general blocks are also kept packed
+//! in row order: read from the full array by row, their loads missed the
+//! cache and stage I got slower (torus-50k 6.9 -> 7.5 s).
 
 use crate::block_sparse::Block;
 
