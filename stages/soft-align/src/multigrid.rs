@@ -62,7 +62,7 @@ impl Operator {
 
     fn diagonal(&self) -> Vec<Block> {
         match self {
-            Operator::Fine(f) => f.diagonal.blocks().to_vec(),
+            Operator::Fine(f) => f.diagonal.blocks(),
             Operator::Blocks(b) => b.diagonal(),
         }
     }
@@ -247,13 +247,13 @@ impl Multigrid {
                         d[q] = new[q] - old[q];
                     }
                     delta.push((t, t, d));
-                    f.diagonal.set(t, *new);
+                    f.diagonal.set(t, new);
                 }
             }
             f.diagonal.pack();
             if let Some(inverses) = inverses {
                 for &(t, _, _) in &delta {
-                    inverses.set(t, invert_block(f.diagonal.block(t)));
+                    inverses.set(t, invert_block(&f.diagonal.block(t)));
                 }
                 inverses.pack();
             }
@@ -436,7 +436,7 @@ fn coarsen(
             smooth_row(
                 &mut p.blocks[range.clone()],
                 &p.indices[range],
-                inverses.block(i),
+                &inverses.block(i),
                 own,
             );
         }

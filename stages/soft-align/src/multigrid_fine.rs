@@ -115,7 +115,7 @@ impl FineMatrix {
         for k in b.offsets[i]..b.offsets[i + 1] {
             slot[b.indices[k]] = indices.len();
             indices.push(b.indices[k]);
-            blocks.push(block_mul(self.diagonal.block(i), &b.blocks[k]));
+            blocks.push(block_mul(&self.diagonal.block(i), &b.blocks[k]));
         }
         for &j in self.neighbors(i) {
             for k in b.offsets[j]..b.offsets[j + 1] {
@@ -149,14 +149,14 @@ impl FineMatrix {
         FineMatrix {
             offsets,
             neighbors,
-            diagonal: RowBlocks::new(order.iter().map(|&old| *self.diagonal.block(old)).collect()),
+            diagonal: RowBlocks::new(order.iter().map(|&old| self.diagonal.block(old)).collect()),
         }
     }
 
     pub(crate) fn as_blocks(&self) -> BlockMatrix {
         let rows = (0..self.rows())
             .map(|i| {
-                let mut row = vec![(i, *self.diagonal.block(i))];
+                let mut row = vec![(i, self.diagonal.block(i))];
                 row.extend(
                     self.neighbors(i)
                         .iter()

@@ -113,8 +113,8 @@ impl Multigrid {
         let mut changed = Vec::new();
         for (t, &source) in order.iter().enumerate() {
             if a.diagonal.block(t) != fine.diagonal.block(source) {
-                a.diagonal.set(t, *fine.diagonal.block(source));
-                let inverse = invert_block(a.diagonal.block(t));
+                a.diagonal.set(t, fine.diagonal.block(source));
+                let inverse = invert_block(&a.diagonal.block(t));
                 level.inverses.set(t, inverse);
                 transfer.inverses.set(t, inverse);
                 changed.push(t);
@@ -140,7 +140,7 @@ impl Multigrid {
             smooth_row(
                 &mut blocks[start..],
                 &indices[start..],
-                level.inverses.block(t),
+                &level.inverses.block(t),
                 own,
             );
             p.blocks[range.clone()].copy_from_slice(&blocks[start..]);

@@ -1,26 +1,27 @@
 //! One 4x4 block per row, for the diagonal blocks of the finest multigrid
 //! level and their inverses. Only the tets an alignment constraint acts on
 //! have a general block; every other one has a multiple of the identity
-//! (its degree plus the shift, or the inverse of that), which is also kept
-//! as that one number, so a product with it reads 8 bytes instead of 128
-//! and makes 4 multiplications instead of 16. At 50K tets three tets in
-//! four or more are unconstrained. The general blocks are also kept packed
-//! in row order: read from the full array by row, their loads missed the
-//! cache and stage I got slower (torus-50k 6.9 -> 7.5 s).
+//! (its degree plus the shift, or the inverse of that), which is kept as
+//! that one number, so a product with it reads 8 bytes instead of 128 and
+//! makes 4 multiplications instead of 16. At 50K tets three tets in four or
+//! more are unconstrained. The general blocks are kept packed in row order:
+//! read from a full array by row, their loads missed the cache and stage I
+//! got slower (torus-50k 6.9 -> 7.5 s).
 
-use crate::block_sparse::Block;
+use crate::block_sparse::{Block, scaled_identity};
 
 /// Blocks by row, with the multiples of the identity recognised.
 #[derive(Debug, Clone)]
 pub struct RowBlocks {
-    blocks: Vec<Block>,
     /// Per row: `s` when the block is exactly `s I`, else NaN.
     multiple: Vec<f64>,
     /// Per row with NaN in `multiple`: where its block is in `general`.
     general_at: Vec<u32>,
-    /// The general blocks, in row order: a sweep over the rows reads them
-    /// in order, as the prefetcher expects.
+    /// The general blocks, in row order after [`RowBlocks::pack`]: a sweep
+    /// over the rows reads them in order, as the prefetcher expects.
     general: Vec<Block>,
+    /// Whether [`RowBlocks::set`] appended a block out of row order.
+    unpacked: bool,
 }
 
 /// `s` when `b` is exactly `s I` (every entry off the diagonal zero, the
@@ -39,64 +40,75 @@ fn identity_multiple(b: &Block) -> f64 {
 impl RowBlocks {
     /// The blocks `blocks`, row `i` the `i`-th.
     pub fn new(blocks: Vec<Block>) -> Self {
-        let mut rows = RowBlocks {
-            multiple: blocks.iter().map(identity_multiple).collect(),
-            general_at: vec![u32::MAX; blocks.len()],
-            general: Vec::new(),
-            blocks,
-        };
-        rows.pack();
-        rows
+        let multiple: Vec<f64> = blocks.iter().map(identity_multiple).collect();
+        let mut general = Vec::new();
+        let general_at = blocks
+            .iter()
+            .zip(&multiple)
+            .map(|(b, s)| {
+                if s.is_nan() {
+                    general.push(*b);
+                    (general.len() - 1) as u32
+                } else {
+                    u32::MAX
+                }
+            })
+            .collect();
+        RowBlocks {
+            multiple,
+            general_at,
+            general,
+            unpacked: false,
+        }
     }
 
-    /// Puts the general blocks back in row order (after [`RowBlocks::set`]
-    /// made rows general, whose blocks it appends).
+    /// Puts the general blocks back in row order after [`RowBlocks::set`]
+    /// appended some (nothing to do otherwise).
     pub fn pack(&mut self) {
-        self.general.clear();
-        for (i, b) in self.blocks.iter().enumerate() {
-            self.general_at[i] = if self.multiple[i].is_nan() {
-                self.general.push(*b);
-                (self.general.len() - 1) as u32
-            } else {
-                u32::MAX
-            };
+        if self.unpacked {
+            *self = RowBlocks::new(self.blocks());
         }
     }
 
     /// Number of rows.
     pub fn len(&self) -> usize {
-        self.blocks.len()
+        self.multiple.len()
     }
 
     /// Whether there are no rows.
     pub fn is_empty(&self) -> bool {
-        self.blocks.is_empty()
+        self.multiple.is_empty()
     }
 
     /// The block of row `i`.
-    pub fn block(&self, i: usize) -> &Block {
-        &self.blocks[i]
+    pub fn block(&self, i: usize) -> Block {
+        let s = self.multiple[i];
+        if s.is_nan() {
+            self.general[self.general_at[i] as usize]
+        } else {
+            scaled_identity(s)
+        }
     }
 
     /// Every block, by row.
-    pub fn blocks(&self) -> &[Block] {
-        &self.blocks
+    pub fn blocks(&self) -> Vec<Block> {
+        (0..self.len()).map(|i| self.block(i)).collect()
     }
 
     /// Replaces the block of row `i`. A row that becomes general gets its
     /// block appended out of row order; [`RowBlocks::pack`] after a batch
-    /// of changes restores it.
+    /// of changes restores the order.
     pub fn set(&mut self, i: usize, block: Block) {
         let multiple = identity_multiple(&block);
         let was_general = self.multiple[i].is_nan();
         self.multiple[i] = multiple;
-        self.blocks[i] = block;
         if multiple.is_nan() {
             if was_general {
                 self.general[self.general_at[i] as usize] = block;
             } else {
                 self.general_at[i] = self.general.len() as u32;
                 self.general.push(block);
+                self.unpacked = true;
             }
         }
     }
@@ -126,7 +138,6 @@ impl RowBlocks {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::block_sparse::scaled_identity;
 
     fn general_times(b: &Block, x: &[f64]) -> [f64; 4] {
         let mut y = [0.0; 4];
@@ -163,9 +174,14 @@ mod tests {
         assert_eq!(rows.times(0, &x), general_times(&general, &x));
         assert_eq!(rows.times(1, &x), [0.6, -3.4, 5e-9, 22.0]);
         assert!(rows.multiple[0].is_nan() && rows.multiple[1] == 2.0);
-        assert_eq!(rows.block(1), &scaled_identity(2.0));
+        assert_eq!(rows.block(1), scaled_identity(2.0));
+        assert!(rows.unpacked);
+        let expected = [general, scaled_identity(2.0), blocks[2], blocks[3]];
+        assert_eq!(rows.blocks(), expected);
         rows.pack();
-        let fresh = RowBlocks::new(rows.blocks.clone());
+        assert!(!rows.unpacked);
+        assert_eq!(rows.blocks(), expected);
+        let fresh = RowBlocks::new(expected.to_vec());
         assert_eq!(
             (&rows.general_at, &rows.general),
             (&fresh.general_at, &fresh.general)
@@ -173,7 +189,7 @@ mod tests {
         for i in 0..4 {
             assert_eq!(
                 rows.times(i, &x),
-                general_times(rows.block(i), &x),
+                general_times(&rows.block(i), &x),
                 "row {i}"
             );
         }
